@@ -1,0 +1,45 @@
+# uvms: task-priority control for underwater vehicle-manipulator systems.
+# One CMake build serves three consumers: `cmake --build` (library, daemon, tests, benchmarks),
+# `pip install .` through scikit-build-core (the Python package), and `cmake --install` (the daemon).
+cmake_minimum_required(VERSION 3.16...3.31)
+project(uvms VERSION 0.1.0 LANGUAGES C CXX)
+
+option(UVMS_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(UVMS_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(UVMS_BUILD_PYTHON "Build the pybind11 extension" ON)
+option(UVMS_BUILD_DAEMON "Build the uvmsd daemon" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+find_program(LCM_GEN lcm-gen REQUIRED)
+
+# Warnings apply to our own targets only (see uvms_warnings), never to third-party headers.
+add_library(uvms_warnings INTERFACE)
+target_compile_options(uvms_warnings INTERFACE -Wall -Wextra -Wpedantic)
+
+add_subdirectory(msgs)
+add_subdirectory(cpp)
+if(UVMS_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+if(UVMS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(UVMS_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

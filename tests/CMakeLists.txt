@@ -1,0 +1,23 @@
+# One GoogleTest executable per directory under tests/cpp/ (except support/), each linked with the
+# allocation-counting support library. ctest also runs the Python suite when a venv is configured.
+find_package(GTest REQUIRED)
+file(GLOB UVMS_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/support/*.cpp)
+add_library(uvms_test_support STATIC ${UVMS_SUPPORT_SOURCES})
+target_include_directories(uvms_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
+target_link_libraries(uvms_test_support PUBLIC uvms GTest::gtest PRIVATE uvms_warnings)
+
+include(GoogleTest)
+file(GLOB _dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*)
+foreach(_dir ${_dirs})
+  get_filename_component(_name ${_dir} NAME)
+  if(IS_DIRECTORY ${_dir} AND NOT _name STREQUAL "support")
+    file(GLOB _srcs CONFIGURE_DEPENDS ${_dir}/*.cpp)
+    if(_srcs)
+      add_executable(test_${_name} ${_srcs})
+      # The allocation counter interposes malloc: link its object file first and in full.
+      target_link_libraries(test_${_name} PRIVATE -Wl,--whole-archive uvms_test_support -Wl,--no-whole-archive
+                            uvms GTest::gtest_main uvms_warnings)
+      gtest_discover_tests(test_${_name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+    endif()
+  endif()
+endforeach()
