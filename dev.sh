@@ -71,6 +71,9 @@ build() {
   setup_apt
   setup_venv
   log "building (CMake via scikit-build-core, incremental in $BUILD)"
+  mkdir -p "$ROOT/build"
+  exec 9>"$ROOT/build/.lock"
+  flock 9  # concurrent invocations share one build tree: take turns
   CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}" \
   "$VENV/bin/python" -m pip install -q --no-build-isolation --no-deps -e . \
     -Ccmake.define.UVMS_BUILD_TESTS=ON -Ccmake.define.UVMS_BUILD_BENCH=ON \

@@ -1,13 +1,44 @@
-# libuvms: every component under src/<component>/ is globbed into one static library, so adding a
-# file to a component needs no edit here. Public headers live in include/uvms/<component>/.
-file(GLOB_RECURSE UVMS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(uvms STATIC ${UVMS_SOURCES})
-add_library(uvms::uvms ALIAS uvms)
-target_include_directories(uvms PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${orocos_kdl_INCLUDE_DIRS})
-target_link_libraries(uvms
-  PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES} urdfdom::urdfdom_model yaml-cpp uvms_msgs Threads::Threads
-  PRIVATE uvms_warnings)
-target_compile_definitions(uvms PUBLIC UVMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# libuvms is one static library per component (src/<component>/*.cpp, headers in
+# include/uvms/<component>/), so each part builds and tests on its own. The dependency graph below is
+# the architecture: nothing may include a header of a component it does not depend on.
+set(UVMS_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+# uvms_component(NAME DEPS...) : library uvms_NAME from src/NAME/*.cpp (header-only if none).
+function(uvms_component name)
+  file(GLOB_RECURSE _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${name}/*.cpp)
+  if(_srcs)
+    add_library(uvms_${name} STATIC ${_srcs})
+    target_include_directories(uvms_${name} PUBLIC ${UVMS_INCLUDE_DIR})
+    target_link_libraries(uvms_${name} PUBLIC ${ARGN} PRIVATE uvms_warnings)
+  else()
+    add_library(uvms_${name} INTERFACE)
+    target_include_directories(uvms_${name} INTERFACE ${UVMS_INCLUDE_DIR})
+    target_link_libraries(uvms_${name} INTERFACE ${ARGN})
+  endif()
+  set_property(GLOBAL APPEND PROPERTY UVMS_COMPONENTS uvms_${name})
+endfunction()
+
+# KDL ships no imported target (platform notes): wrap it in one.
+add_library(uvms_kdl INTERFACE)
+target_include_directories(uvms_kdl SYSTEM INTERFACE ${orocos_kdl_INCLUDE_DIRS})
+target_link_libraries(uvms_kdl INTERFACE ${orocos_kdl_LIBRARIES})
+
+uvms_component(core Eigen3::Eigen)
+uvms_component(icat uvms_core)
+uvms_component(model uvms_core uvms_kdl urdfdom::urdfdom_model yaml-cpp)
+uvms_component(tasks uvms_icat uvms_model)
+uvms_component(control uvms_tasks)
+uvms_component(sim uvms_control uvms_msgs)
+uvms_component(coop uvms_control uvms_msgs)
+uvms_component(can uvms_core Threads::Threads)
+uvms_component(canopen uvms_can)
+uvms_component(vehicle uvms_core)
+uvms_component(daemon uvms_coop uvms_sim uvms_canopen uvms_vehicle uvms_msgs Threads::Threads)
+
+get_property(_all GLOBAL PROPERTY UVMS_COMPONENTS)
+add_library(uvms INTERFACE)
+target_link_libraries(uvms INTERFACE ${_all})
+target_compile_definitions(uvms INTERFACE UVMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(UVMS_BUILD_DAEMON AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/CMakeLists.txt)
   add_subdirectory(apps)
