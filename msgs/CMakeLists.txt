@@ -16,6 +16,7 @@ add_custom_command(
 add_custom_target(uvms_msgs_gen DEPENDS ${_stamp})
 add_library(uvms_msgs INTERFACE)
 add_dependencies(uvms_msgs uvms_msgs_gen)
-target_include_directories(uvms_msgs INTERFACE ${_cpp_out})
+# SYSTEM: lcm-gen output trips -Wpedantic (void* vs function pointer compare); not our code.
+target_include_directories(uvms_msgs SYSTEM INTERFACE ${_cpp_out})
 target_link_libraries(uvms_msgs INTERFACE PkgConfig::LCM)
 set(UVMS_MSGS_PYTHON_DIR ${_py_out} PARENT_SCOPE)
