@@ -1,0 +1,373 @@
+"""Per-step records of a mission and the summary.json computed from them.
+
+A :class:`Records` holds one row per control cycle (numpy arrays). It comes either from a running
+simulation (:meth:`uvms.sim.Simulation.records`) or from an LCM log written by the simulator or the
+vehicle daemon (:func:`read_log`). :func:`compute_summary` turns it into the dictionary written to
+``summary.json`` (issue 3 keys, plus the dual-arm keys of issue 4 when there are two arms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+# LCM channel names (cpp/include/uvms/sim/telemetry.hpp).
+STATE_CHANNEL = "UVMS_STATE"
+TASKS_CHANNEL = "UVMS_TASKS"
+ACTION_CHANNEL = "UVMS_ACTION"
+MISSION_CHANNEL = "UVMS_MISSION"
+
+SINGLE_KEYS = (
+    "final_position_error_m",
+    "final_orientation_error_rad",
+    "min_joint_margin_rad",
+    "max_tilt_rad",
+    "max_tilt_after_2s_rad",
+    "max_velocity_step",
+    "time_to_goal_s",
+    "reached",
+    "steps",
+    "dt",
+    "wall_time_s",
+)
+DUAL_KEYS = ("max_grasp_constraint_residual", "max_closed_chain_error_m", "max_closed_chain_error_rad")
+
+
+@dataclass
+class TaskRecord:
+    """Time series of one task (one row per cycle, one column per task row)."""
+
+    name: str
+    type: str
+    level: str
+    activation: np.ndarray  # (N, rows) internal activation x mask
+    level_activation: np.ndarray  # (N,) a_T of the task's level
+    reference: np.ndarray  # (N, rows)
+    error: np.ndarray  # (N, rows)
+    value: np.ndarray  # (N, rows)
+
+    @property
+    def rows(self) -> int:
+        return self.activation.shape[1]
+
+
+@dataclass
+class MissionInfo:
+    """Static description of a run (mission_info_t)."""
+
+    scenario: str = ""
+    config_file: str = ""
+    dt: float = 0.0
+    duration: float = 0.0
+    goal_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    goal_quaternion: np.ndarray = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
+    start_tool_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    goal_tolerance_m: float = 0.01
+    goal_tolerance_rad: float = 0.01
+    tilt_max_rad: float = 0.0
+    arm_dof: tuple = ()
+    joint_names: tuple = ()
+    q_min: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    q_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    qdot_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    action_names: tuple = ()
+    level_names: tuple = ()
+
+
+@dataclass
+class Records:
+    """Per-cycle records of one agent."""
+
+    info: MissionInfo
+    t: np.ndarray  # (N,)
+    seq: np.ndarray  # (N,)
+    q: np.ndarray  # (N, nq)
+    qdot: np.ndarray  # (N, nq)
+    vehicle_position: np.ndarray  # (N, 3)
+    vehicle_quaternion: np.ndarray  # (N, 4) w x y z
+    vehicle_velocity: np.ndarray  # (N, 6) body [nu; omega]
+    tool_position: np.ndarray  # (N, 3)
+    tool_quaternion: np.ndarray  # (N, 4)
+    tool_twist: np.ndarray  # (N, 6)
+    tool_per_arm: np.ndarray  # (N, k, 7) position + quaternion through each arm (k = 0 or arms)
+    constraint_residual: np.ndarray  # (N,)
+    position_error: np.ndarray  # (N, 3)
+    orientation_error: np.ndarray  # (N, 3)
+    status: np.ndarray  # (N,)
+    tasks: dict[str, TaskRecord]
+    action: list  # (N,) current action name
+    level_activation: np.ndarray  # (N, levels)
+    wall_time_s: float | None = None
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def ydot(self) -> np.ndarray:
+        """System velocity [qdot; nu; omega] per cycle, (N, nq + 6)."""
+        return np.hstack([self.qdot, self.vehicle_velocity])
+
+    def switch_times(self) -> list[tuple[float, str, str]]:
+        """(time, from, to) of every action change after the first cycle."""
+        out = []
+        for k in range(1, len(self.action)):
+            if self.action[k] != self.action[k - 1]:
+                out.append((float(self.t[k]), self.action[k - 1], self.action[k]))
+        return out
+
+
+def quat_to_rot(qw: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of quaternions (N, 4) in w, x, y, z order."""
+    q = np.asarray(qw, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def rotation_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Angle [rad] of the relative rotation between quaternion series qa and qb (N, 4)."""
+    a = np.asarray(qa, dtype=float)
+    b = np.asarray(qb, dtype=float)
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    d = np.abs(np.sum(a * b, axis=-1)).clip(0.0, 1.0)
+    return 2.0 * np.arccos(d)
+
+
+def tilt(records: Records) -> np.ndarray:
+    """Vehicle tilt angle(z_w, z_v) per cycle [rad]."""
+    R = quat_to_rot(records.vehicle_quaternion)
+    zv = R[:, :, 2]
+    cross = np.linalg.norm(np.cross(np.array([0.0, 0.0, 1.0]), zv), axis=1)
+    return np.arctan2(cross, zv[:, 2])
+
+
+def velocity_steps(records: Records) -> np.ndarray:
+    """||ydot(k) - ydot(k-1)|| per cycle, with ydot(-1) = 0 (the system starts at rest)."""
+    y = records.ydot
+    prev = np.vstack([np.zeros((1, y.shape[1])), y[:-1]])
+    return np.linalg.norm(y - prev, axis=1)
+
+
+def joint_margins(records: Records) -> np.ndarray:
+    """Per cycle and joint: distance to the nearer physical limit [rad] (negative = violated)."""
+    return np.minimum(records.q - records.info.q_min, records.info.q_max - records.q)
+
+
+def closed_chain_errors(records: Records) -> tuple[np.ndarray, np.ndarray]:
+    """Object pose through arm a vs through arm b per cycle: (position [m], angle [rad])."""
+    tp = records.tool_per_arm
+    if tp.ndim != 3 or tp.shape[1] < 2:
+        return np.zeros(records.steps), np.zeros(records.steps)
+    dp = np.linalg.norm(tp[:, 0, :3] - tp[:, 1, :3], axis=1)
+    da = rotation_angle_between(tp[:, 0, 3:], tp[:, 1, 3:])
+    return dp, da
+
+
+def goal_errors(records: Records) -> tuple[np.ndarray, np.ndarray]:
+    """Object position and orientation error norms per cycle."""
+    return (
+        np.linalg.norm(records.position_error, axis=1),
+        np.linalg.norm(records.orientation_error, axis=1),
+    )
+
+
+def time_to_goal(records: Records) -> float | None:
+    """First time from which the object stays within the goal tolerances until the end (None if never)."""
+    ep, eo = goal_errors(records)
+    inside = (ep <= records.info.goal_tolerance_m) & (eo <= records.info.goal_tolerance_rad)
+    if not inside.size or not inside[-1]:
+        return None
+    outside = np.nonzero(~inside)[0]
+    k = 0 if outside.size == 0 else int(outside[-1]) + 1
+    return float(records.t[k])
+
+
+def _f(x: float) -> float:
+    return float(x)
+
+
+def compute_summary(records: Records, wall_time_s: float | None = None) -> dict[str, Any]:
+    """summary.json of a run: exactly the issue-3 keys, plus the issue-4 dual-arm keys with two arms."""
+    if records.steps == 0:
+        raise ValueError("compute_summary: the run has no cycle")
+    ep, eo = goal_errors(records)
+    th = tilt(records)
+    after = records.t >= 2.0 - 1e-9
+    wall = wall_time_s if wall_time_s is not None else records.wall_time_s
+    reached = bool(ep[-1] <= records.info.goal_tolerance_m and eo[-1] <= records.info.goal_tolerance_rad)
+    out: dict[str, Any] = {
+        "final_position_error_m": _f(ep[-1]),
+        "final_orientation_error_rad": _f(eo[-1]),
+        "min_joint_margin_rad": _f(joint_margins(records).min()),
+        "max_tilt_rad": _f(th.max()),
+        "max_tilt_after_2s_rad": _f(th[after].max()) if after.any() else 0.0,
+        "max_velocity_step": _f(velocity_steps(records).max()),
+        "time_to_goal_s": time_to_goal(records),
+        "reached": reached,
+        "steps": records.steps,
+        "dt": _f(records.info.dt),
+        "wall_time_s": _f(wall) if wall is not None else None,
+    }
+    if len(records.info.arm_dof) >= 2:
+        dp, da = closed_chain_errors(records)
+        out["max_grasp_constraint_residual"] = _f(records.constraint_residual.max())
+        out["max_closed_chain_error_m"] = _f(dp.max())
+        out["max_closed_chain_error_rad"] = _f(da.max())
+    for k, v in out.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"compute_summary: {k} is not finite ({v})")
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------
+# Reading an LCM log
+
+
+def _channel_matches(channel: str, base: str, agent: int | None) -> bool:
+    if agent is None:
+        return channel == base or channel.startswith(base + "_")
+    return channel == base or channel == f"{base}_{agent}"
+
+
+def log_agents(path: str) -> list[int]:
+    """Agent ids that published vehicle states in the log."""
+    import lcm
+    from uvms_msgs import vehicle_state_t
+
+    ids = set()
+    for ev in lcm.EventLog(str(path), "r"):
+        if _channel_matches(ev.channel, STATE_CHANNEL, None):
+            ids.add(int(vehicle_state_t.decode(ev.data).agent_id))
+    return sorted(ids)
+
+
+def read_log(path: str, agent: int | None = None) -> Records:
+    """Records of one agent from an LCM log (the first agent found if agent is None).
+
+    Raises ValueError if the log holds no cycle of that agent, or if cycles are missing or repeated
+    (seq must be 0, 1, 2, ... on every channel).
+    """
+    import lcm
+    from uvms_msgs import action_state_t, mission_info_t, task_state_t, vehicle_state_t
+
+    states, tasks, actions, mission = [], [], [], None
+    for ev in lcm.EventLog(str(path), "r"):
+        ch = ev.channel
+        if _channel_matches(ch, STATE_CHANNEL, None):
+            m = vehicle_state_t.decode(ev.data)
+            if agent is None:
+                agent = int(m.agent_id)
+            if m.agent_id == agent:
+                states.append(m)
+        elif _channel_matches(ch, TASKS_CHANNEL, None):
+            m = task_state_t.decode(ev.data)
+            if agent is None or m.agent_id == agent:
+                tasks.append(m)
+        elif _channel_matches(ch, ACTION_CHANNEL, None):
+            m = action_state_t.decode(ev.data)
+            if agent is None or m.agent_id == agent:
+                actions.append(m)
+        elif _channel_matches(ch, MISSION_CHANNEL, None):
+            m = mission_info_t.decode(ev.data)
+            if agent is None or m.agent_id == agent:
+                mission = m
+    if not states:
+        who = "" if agent is None else f" of agent {agent}"
+        raise ValueError(f"{path}: no {STATE_CHANNEL} message{who}")
+    tasks = [m for m in tasks if m.agent_id == agent]
+    actions = [m for m in actions if m.agent_id == agent]
+    for name, msgs in (("state", states), ("tasks", tasks), ("action", actions)):
+        seq = np.array([m.seq for m in msgs])
+        if seq.size != len(states) or not np.array_equal(seq, np.arange(len(states))):
+            raise ValueError(
+                f"{path}: {name} messages of agent {agent} are not one per cycle "
+                f"({seq.size} messages for {len(states)} cycles, or a gap/duplicate in seq)"
+            )
+    info = MissionInfo()
+    if mission is not None:
+        info = MissionInfo(
+            scenario=mission.scenario,
+            config_file=mission.config_file,
+            dt=mission.dt,
+            duration=mission.duration,
+            goal_position=np.array(mission.goal.position),
+            goal_quaternion=np.array(mission.goal.orientation),
+            start_tool_position=np.array(mission.start_tool_pose.position),
+            goal_tolerance_m=mission.goal_tolerance_m,
+            goal_tolerance_rad=mission.goal_tolerance_rad,
+            tilt_max_rad=mission.tilt_max_rad,
+            arm_dof=tuple(mission.arm_dof),
+            joint_names=tuple(mission.joint_names),
+            q_min=np.array(mission.q_min),
+            q_max=np.array(mission.q_max),
+            qdot_max=np.array(mission.qdot_max),
+            action_names=tuple(mission.action_names),
+            level_names=tuple(mission.level_names),
+        )
+    else:
+        s0 = states[0]
+        info.arm_dof = tuple(s0.arm_dof)
+        info.q_min = np.full(s0.n_q, -np.inf)
+        info.q_max = np.full(s0.n_q, np.inf)
+        if len(states) > 1:
+            info.dt = states[1].t - states[0].t
+
+    def arr(get, width=None):
+        a = np.array([get(m) for m in states], dtype=float)
+        return a if width is None else a.reshape(len(states), width)
+
+    task_recs: dict[str, TaskRecord] = {}
+    if tasks:
+        for i, e in enumerate(tasks[0].tasks):
+            task_recs[e.name] = TaskRecord(
+                name=e.name,
+                type=e.type,
+                level=e.level,
+                activation=np.array([m.tasks[i].activation for m in tasks], dtype=float),
+                level_activation=np.array([m.tasks[i].level_activation for m in tasks], dtype=float),
+                reference=np.array([m.tasks[i].reference for m in tasks], dtype=float),
+                error=np.array([m.tasks[i].error for m in tasks], dtype=float),
+                value=np.array([m.tasks[i].value for m in tasks], dtype=float),
+            )
+    ntool = states[0].n_tool_estimates
+    tool_per_arm = np.array(
+        [[list(p.position) + list(p.orientation) for p in m.tool_pose_per_arm] for m in states], dtype=float
+    ).reshape(len(states), ntool, 7)
+    return Records(
+        info=info,
+        t=arr(lambda m: m.t),
+        seq=np.array([m.seq for m in states]),
+        q=arr(lambda m: m.q, states[0].n_q),
+        qdot=arr(lambda m: m.qdot, states[0].n_q),
+        vehicle_position=arr(lambda m: m.vehicle_pose.position, 3),
+        vehicle_quaternion=arr(lambda m: m.vehicle_pose.orientation, 4),
+        vehicle_velocity=arr(lambda m: m.vehicle_velocity, 6),
+        tool_position=arr(lambda m: m.tool_pose.position, 3),
+        tool_quaternion=arr(lambda m: m.tool_pose.orientation, 4),
+        tool_twist=arr(lambda m: m.tool_twist, 6),
+        tool_per_arm=tool_per_arm,
+        constraint_residual=arr(lambda m: m.constraint_residual),
+        position_error=arr(lambda m: m.goal_position_error, 3),
+        orientation_error=arr(lambda m: m.goal_orientation_error, 3),
+        status=np.array([m.status for m in states]),
+        tasks=task_recs,
+        action=[m.action for m in actions],
+        level_activation=np.array([m.level_activation for m in actions], dtype=float).reshape(
+            len(actions), -1
+        ),
+    )
