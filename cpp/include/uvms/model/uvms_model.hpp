@@ -25,6 +25,11 @@ struct ArmModel {
   Vector q0;                            // nominal start posture [rad]
   Isometry vTb = Isometry::Identity();  // arm mount on the vehicle
   Isometry eTt = Isometry::Identity();  // tool / grasped-object frame on the end effector
+  // Precomputed from `chain` at configuration for allocation-free, thread-safe FK: segment i rotates
+  // about seg_axis.col(i) through seg_origin.col(i) (components in the segment's root frame) and
+  // its tip frame at q_i = 0 is seg_tip[i].
+  Eigen::Matrix<double, 3, Eigen::Dynamic> seg_origin, seg_axis;
+  std::vector<Isometry> seg_tip;
 };
 
 struct CameraModel {
