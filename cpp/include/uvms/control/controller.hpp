@@ -109,7 +109,8 @@ class Controller {
   const icat::ActionModel& actionModel() const noexcept;
   const icat::ActionState& actionState() const noexcept;
 
-  // Back to the configured initial state (empty action, no switch yet); allocation-free.
+  // Back to the configured initial state (empty action, no switch yet). Not for the control cycle
+  // (it rebuilds the action state).
   void reset() noexcept;
 
  private:

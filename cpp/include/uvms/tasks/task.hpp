@@ -74,6 +74,9 @@ class Task {
   Status update(const UvmsModel& model, const UvmsData& data, const TaskContext& ctx,
                 TaskOutput& out) noexcept;
 
+  // Clears internal state latched during a run (e.g. the initial distance of vehicle_distance).
+  virtual void reset() noexcept {}
+
  protected:
   Task(std::string name, std::string type, int rows, int dof, TaskKind kind);
   // Implemented by each task; out is correctly sized; the caller applies the mask and checks finiteness.
