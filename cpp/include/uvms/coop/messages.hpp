@@ -1,0 +1,159 @@
+// Cooperative exchange messages (algorithm.md 8.2-8.5): codec and validation.
+//
+// The exchanged payload is exactly what the paper claims: per agent and cycle the optimal object twist
+// xdot_i* (six numbers) plus the sender id and the cycle sequence number (msgs/coop_twist_t.lcm), with
+// the weight mu_i as a seventh number (coop_twist_mu_t), or with mu_i and the 21 numbers of the upper
+// triangle of H_i (coop_twist_ext_t) for the extended policy; the common output scale factor is one
+// more message of one number (coop_scale_t). The object is identified by the channel name
+// (COOP_<object>_TWIST[_MU|_EXT], COOP_<object>_SCALE).
+//
+// An Exchange is one agent's endpoint: it packs the agent's own messages into preallocated buffers and
+// validates every incoming byte string. Malformed, truncated, duplicated, out-of-order, foreign
+// (agent not in the configured partner set, or another object's channel), non-finite or out-of-range
+// messages are rejected and counted; only accepted payloads are stored, so nothing else can reach the
+// solver. For the combination of a cycle the agent asks for every partner's last accepted payload;
+// a partner whose packet of this cycle has not (yet) arrived contributes its last one (zero-order
+// hold), which is counted. Everything after construction is allocation-free and noexcept.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "uvms/core/status.hpp"
+#include "uvms/core/types.hpp"
+
+namespace uvms::coop {
+
+// Maximum number of agents carrying one object (self included).
+inline constexpr int kMaxAgents = 8;
+// Largest encoded exchange message in bytes (coop_twist_ext_t is 238).
+inline constexpr int kMaxMessageBytes = 256;
+
+enum class PolicyKind {
+  Mean,      // paper: arithmetic mean of the xdot_i* (6 numbers)
+  Weighted,  // mu-weighted mean, mu_i sent as a 7th number
+  Projected  // extended: mu-weighted mean projected on the intersection of range(H_i) (28 numbers)
+};
+
+// "mean" | "weighted" | "projected"; throws std::invalid_argument naming the value otherwise.
+PolicyKind parsePolicy(const std::string& name);
+const char* policyName(PolicyKind p) noexcept;
+
+// Decoded payload of one agent's exchange message.
+struct Proposal {
+  int agent_id = -1;
+  int32_t seq = -1;
+  Vector6 xdot = Vector6::Zero();
+  double mu = 1.0;                  // 1 for the mean policy (not sent)
+  Matrix6 H = Matrix6::Identity();  // identity unless the extended policy sends it
+};
+
+// Encoded size in bytes of the message used by a policy (62 / 70 / 238) and of coop_scale_t (22).
+int encodedSize(PolicyKind p) noexcept;
+int scaleEncodedSize() noexcept;
+
+// Encode into buf (capacity cap). Return the number of bytes, or -1 if cap is too small, the agent id
+// or any number is out of range or not finite (nothing invalid is ever sent).
+int encodeProposal(PolicyKind p, const Proposal& in, uint8_t* buf, int cap) noexcept;
+int encodeScale(int agentId, int32_t seq, double scale, uint8_t* buf, int cap) noexcept;
+
+// Upper triangle (row-major, 21 numbers) <-> symmetric 6 x 6.
+void packUpper(const Matrix6& H, double* out21) noexcept;
+void unpackUpper(const double* in21, Matrix6& H) noexcept;
+
+// Outcome of validating one received message.
+enum class Verdict {
+  Accepted,
+  OwnEcho,         // our own message looped back by the transport: ignored, not an error
+  UnknownChannel,  // not a cooperation channel of this exchange (another object): rejected
+  Truncated,       // shorter than the encoded size of the type of its channel
+  Malformed,       // wrong fingerprint (wrong type), trailing bytes, undecodable
+  ForeignAgent,    // sender not in the configured partner set
+  Duplicate,       // sequence number equal to the last accepted one from that sender
+  OutOfOrder,      // sequence number lower than the last accepted one from that sender
+  NonFinite,       // NaN/Inf in a payload number
+  InvalidValue,    // mu <= 0, H not a valid admissible-subspace matrix, scale outside (0, 1], seq < 0
+};
+const char* verdictName(Verdict v) noexcept;
+
+struct ExchangeCounters {
+  uint64_t accepted = 0, own_echo = 0;
+  uint64_t unknown_channel = 0, truncated = 0, malformed = 0, foreign_agent = 0, duplicate = 0,
+           out_of_order = 0, non_finite = 0, invalid_value = 0;
+  uint64_t held = 0;     // gather(): partner payload not of this cycle, last one held (ZOH)
+  uint64_t missing = 0;  // gather(): partner never heard from, left out of the combination
+  uint64_t scale_held = 0, scale_missing = 0;
+  uint64_t rejected() const noexcept {
+    return unknown_channel + truncated + malformed + foreign_agent + duplicate + out_of_order + non_finite +
+           invalid_value;
+  }
+};
+
+struct ExchangeConfig {
+  std::string object = "OBJ";  // object name: channel prefix COOP_<object>_ (letters, digits, '_')
+  int self_id = 0;             // 0 .. 32767
+  std::vector<int> partners;   // agent ids of the others carrying the same object
+  PolicyKind policy = PolicyKind::Weighted;
+};
+
+class Exchange {
+ public:
+  // Throws std::invalid_argument on an empty/invalid object name, ids out of range, self in the
+  // partner set, duplicates, no partner, or more than kMaxAgents agents.
+  explicit Exchange(const ExchangeConfig& cfg);
+
+  const ExchangeConfig& config() const noexcept { return cfg_; }
+  int numAgents() const noexcept { return static_cast<int>(cfg_.partners.size()) + 1; }
+  const std::string& twistChannel() const noexcept { return twistChannel_; }
+  const std::string& scaleChannel() const noexcept { return scaleChannel_; }
+  // Regular expression matching every cooperation channel (for transport subscriptions): "COOP_.*".
+  static const char* channelPattern() noexcept { return "COOP_.*"; }
+
+  // Encode own messages into the internal buffers (proposal.agent_id is forced to self_id).
+  Status packProposal(const Proposal& own) noexcept;
+  Status packScale(int32_t seq, double scale) noexcept;
+  const uint8_t* proposalBytes() const noexcept { return txProposal_.data(); }
+  int proposalSize() const noexcept { return txProposalSize_; }
+  const uint8_t* scaleBytes() const noexcept { return txScale_.data(); }
+  int scaleSize() const noexcept { return txScaleSize_; }
+
+  // Validate one received message; only Accepted ones change the stored partner payloads.
+  Verdict receive(const char* channel, const uint8_t* data, int size) noexcept;
+
+  // Every agent's proposal for cycle seq in ascending agent-id order (own included, at *selfIndex):
+  // the partners' last accepted payloads (held ones counted), partners never heard from omitted
+  // (counted). Returns the number of entries written to out (capacity kMaxAgents).
+  int gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept;
+  // Common output scale factor for cycle seq: min of own and every partner's last accepted factor
+  // (held ones counted; a partner never heard from does not lower it).
+  double commonScale(int32_t seq, double ownScale) noexcept;
+
+  // Number of partners whose proposal / scale of cycle seq has been accepted.
+  int freshProposals(int32_t seq) const noexcept;
+  int freshScales(int32_t seq) const noexcept;
+
+  const ExchangeCounters& counters() const noexcept { return counters_; }
+  void resetCounters() noexcept { counters_ = ExchangeCounters{}; }
+
+ private:
+  int partnerIndex(int id) const noexcept;
+  Verdict count(Verdict v) noexcept;
+
+  struct Slot {
+    int id = -1;
+    bool has = false, hasScale = false;
+    Proposal last;
+    int32_t scaleSeq = -1;
+    double scale = 1.0;
+  };
+  ExchangeConfig cfg_;
+  std::string twistChannel_, scaleChannel_;
+  std::array<Slot, kMaxAgents> slots_{};
+  int numPartners_ = 0;
+  std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{};
+  int txProposalSize_ = 0, txScaleSize_ = 0;
+  ExchangeCounters counters_;
+};
+
+}  // namespace uvms::coop

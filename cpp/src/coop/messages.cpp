@@ -1,0 +1,427 @@
+#include "uvms/coop/messages.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <uvms_msgs/coop_scale_t.hpp>
+#include <uvms_msgs/coop_twist_ext_t.hpp>
+#include <uvms_msgs/coop_twist_mu_t.hpp>
+#include <uvms_msgs/coop_twist_t.hpp>
+
+namespace uvms::coop {
+
+namespace {
+
+// An admissible-subspace matrix: symmetric by construction (upper triangle), eigenvalues in [0, 1].
+bool validH(const Matrix6& H) noexcept {
+  Eigen::SelfAdjointEigenSolver<Matrix6> es(H, Eigen::EigenvaluesOnly);
+  if (es.info() != Eigen::Success) return false;
+  const double tol = 1e-9;
+  return es.eigenvalues().minCoeff() >= -tol && es.eigenvalues().maxCoeff() <= 1.0 + tol;
+}
+
+bool validObjectName(const std::string& s) {
+  if (s.empty() || s.size() > 40) return false;
+  for (char c : s)
+    if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'))
+      return false;
+  return true;
+}
+
+// Fingerprint check without decoding: first 8 bytes, big endian.
+int64_t readFingerprint(const uint8_t* p) noexcept {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v = (v << 8) | p[i];
+  return static_cast<int64_t>(v);
+}
+
+}  // namespace
+
+PolicyKind parsePolicy(const std::string& name) {
+  if (name == "mean") return PolicyKind::Mean;
+  if (name == "weighted") return PolicyKind::Weighted;
+  if (name == "projected") return PolicyKind::Projected;
+  throw std::invalid_argument("coop policy: unknown value '" + name +
+                              "' (expected mean, weighted or projected)");
+}
+
+const char* policyName(PolicyKind p) noexcept {
+  switch (p) {
+    case PolicyKind::Mean:
+      return "mean";
+    case PolicyKind::Weighted:
+      return "weighted";
+    case PolicyKind::Projected:
+      return "projected";
+  }
+  return "?";
+}
+
+const char* verdictName(Verdict v) noexcept {
+  switch (v) {
+    case Verdict::Accepted:
+      return "accepted";
+    case Verdict::OwnEcho:
+      return "own_echo";
+    case Verdict::UnknownChannel:
+      return "unknown_channel";
+    case Verdict::Truncated:
+      return "truncated";
+    case Verdict::Malformed:
+      return "malformed";
+    case Verdict::ForeignAgent:
+      return "foreign_agent";
+    case Verdict::Duplicate:
+      return "duplicate";
+    case Verdict::OutOfOrder:
+      return "out_of_order";
+    case Verdict::NonFinite:
+      return "non_finite";
+    case Verdict::InvalidValue:
+      return "invalid_value";
+  }
+  return "?";
+}
+
+int encodedSize(PolicyKind p) noexcept {
+  switch (p) {
+    case PolicyKind::Mean:
+      return uvms_msgs::coop_twist_t{}.getEncodedSize();
+    case PolicyKind::Weighted:
+      return uvms_msgs::coop_twist_mu_t{}.getEncodedSize();
+    case PolicyKind::Projected:
+      return uvms_msgs::coop_twist_ext_t{}.getEncodedSize();
+  }
+  return -1;
+}
+
+int scaleEncodedSize() noexcept {
+  return uvms_msgs::coop_scale_t{}.getEncodedSize();
+}
+
+void packUpper(const Matrix6& H, double* out21) noexcept {
+  int k = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = i; j < 6; ++j) out21[k++] = H(i, j);
+}
+
+void unpackUpper(const double* in21, Matrix6& H) noexcept {
+  int k = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = i; j < 6; ++j) {
+      H(i, j) = in21[k];
+      H(j, i) = in21[k];
+      ++k;
+    }
+}
+
+int encodeProposal(PolicyKind p, const Proposal& in, uint8_t* buf, int cap) noexcept {
+  if (in.agent_id < 0 || in.agent_id > 32767 || in.seq < 0) return -1;
+  if (!in.xdot.allFinite()) return -1;
+  switch (p) {
+    case PolicyKind::Mean: {
+      uvms_msgs::coop_twist_t m;
+      m.agent_id = static_cast<int16_t>(in.agent_id);
+      m.seq = in.seq;
+      for (int i = 0; i < 6; ++i) m.xdot[i] = in.xdot(i);
+      if (m.getEncodedSize() > cap) return -1;
+      return m.encode(buf, 0, cap);
+    }
+    case PolicyKind::Weighted: {
+      if (!(std::isfinite(in.mu) && in.mu > 0.0)) return -1;
+      uvms_msgs::coop_twist_mu_t m;
+      m.agent_id = static_cast<int16_t>(in.agent_id);
+      m.seq = in.seq;
+      for (int i = 0; i < 6; ++i) m.xdot[i] = in.xdot(i);
+      m.mu = in.mu;
+      if (m.getEncodedSize() > cap) return -1;
+      return m.encode(buf, 0, cap);
+    }
+    case PolicyKind::Projected: {
+      if (!(std::isfinite(in.mu) && in.mu > 0.0) || !in.H.allFinite()) return -1;
+      uvms_msgs::coop_twist_ext_t m;
+      m.agent_id = static_cast<int16_t>(in.agent_id);
+      m.seq = in.seq;
+      for (int i = 0; i < 6; ++i) m.xdot[i] = in.xdot(i);
+      m.mu = in.mu;
+      packUpper(in.H, m.h_upper);
+      if (m.getEncodedSize() > cap) return -1;
+      return m.encode(buf, 0, cap);
+    }
+  }
+  return -1;
+}
+
+int encodeScale(int agentId, int32_t seq, double scale, uint8_t* buf, int cap) noexcept {
+  if (agentId < 0 || agentId > 32767 || seq < 0 || !std::isfinite(scale) || !(scale > 0.0 && scale <= 1.0))
+    return -1;
+  uvms_msgs::coop_scale_t m;
+  m.agent_id = static_cast<int16_t>(agentId);
+  m.seq = seq;
+  m.scale = scale;
+  if (m.getEncodedSize() > cap) return -1;
+  return m.encode(buf, 0, cap);
+}
+
+Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
+  const std::string where = "coop exchange: ";
+  if (!validObjectName(cfg.object))
+    throw std::invalid_argument(where + "object name '" + cfg.object +
+                                "' must be 1-40 characters of letters, digits and '_'");
+  if (cfg.self_id < 0 || cfg.self_id > 32767)
+    throw std::invalid_argument(where + "self_id " + std::to_string(cfg.self_id) + " outside 0..32767");
+  if (cfg.partners.empty()) throw std::invalid_argument(where + "partners: at least one partner is required");
+  if (static_cast<int>(cfg.partners.size()) + 1 > kMaxAgents)
+    throw std::invalid_argument(where + "partners: at most " + std::to_string(kMaxAgents) +
+                                " agents in total");
+  std::vector<int> sorted = cfg.partners;
+  std::sort(sorted.begin(), sorted.end());
+  for (std::size_t i = 0; i < sorted.size(); ++i) {
+    if (sorted[i] < 0 || sorted[i] > 32767)
+      throw std::invalid_argument(where + "partner id " + std::to_string(sorted[i]) + " outside 0..32767");
+    if (sorted[i] == cfg.self_id)
+      throw std::invalid_argument(where + "partners: contains the agent's own id " +
+                                  std::to_string(cfg.self_id));
+    if (i > 0 && sorted[i] == sorted[i - 1])
+      throw std::invalid_argument(where + "partners: duplicate id " + std::to_string(sorted[i]));
+  }
+  cfg_.partners = sorted;
+  numPartners_ = static_cast<int>(sorted.size());
+  for (int k = 0; k < numPartners_; ++k)
+    slots_[static_cast<std::size_t>(k)].id = sorted[static_cast<std::size_t>(k)];
+  const std::string base = "COOP_" + cfg.object + "_";
+  switch (cfg.policy) {
+    case PolicyKind::Mean:
+      twistChannel_ = base + "TWIST";
+      break;
+    case PolicyKind::Weighted:
+      twistChannel_ = base + "TWIST_MU";
+      break;
+    case PolicyKind::Projected:
+      twistChannel_ = base + "TWIST_EXT";
+      break;
+  }
+  scaleChannel_ = base + "SCALE";
+}
+
+int Exchange::partnerIndex(int id) const noexcept {
+  for (int k = 0; k < numPartners_; ++k)
+    if (slots_[static_cast<std::size_t>(k)].id == id) return k;
+  return -1;
+}
+
+Verdict Exchange::count(Verdict v) noexcept {
+  switch (v) {
+    case Verdict::Accepted:
+      ++counters_.accepted;
+      break;
+    case Verdict::OwnEcho:
+      ++counters_.own_echo;
+      break;
+    case Verdict::UnknownChannel:
+      ++counters_.unknown_channel;
+      break;
+    case Verdict::Truncated:
+      ++counters_.truncated;
+      break;
+    case Verdict::Malformed:
+      ++counters_.malformed;
+      break;
+    case Verdict::ForeignAgent:
+      ++counters_.foreign_agent;
+      break;
+    case Verdict::Duplicate:
+      ++counters_.duplicate;
+      break;
+    case Verdict::OutOfOrder:
+      ++counters_.out_of_order;
+      break;
+    case Verdict::NonFinite:
+      ++counters_.non_finite;
+      break;
+    case Verdict::InvalidValue:
+      ++counters_.invalid_value;
+      break;
+  }
+  return v;
+}
+
+Status Exchange::packProposal(const Proposal& own) noexcept {
+  Proposal p = own;
+  p.agent_id = cfg_.self_id;
+  const int n = encodeProposal(cfg_.policy, p, txProposal_.data(), kMaxMessageBytes);
+  if (n < 0) {
+    txProposalSize_ = 0;
+    return own.xdot.allFinite() && std::isfinite(own.mu) ? Status::InvalidArgument : Status::NonFiniteInput;
+  }
+  txProposalSize_ = n;
+  return Status::Ok;
+}
+
+Status Exchange::packScale(int32_t seq, double scale) noexcept {
+  const int n = encodeScale(cfg_.self_id, seq, scale, txScale_.data(), kMaxMessageBytes);
+  if (n < 0) {
+    txScaleSize_ = 0;
+    return std::isfinite(scale) ? Status::InvalidArgument : Status::NonFiniteInput;
+  }
+  txScaleSize_ = n;
+  return Status::Ok;
+}
+
+Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) noexcept {
+  if (channel == nullptr || data == nullptr || size < 0) return count(Verdict::Malformed);
+  const bool isTwist = std::strcmp(channel, twistChannel_.c_str()) == 0;
+  const bool isScale = !isTwist && std::strcmp(channel, scaleChannel_.c_str()) == 0;
+  if (!isTwist && !isScale) return count(Verdict::UnknownChannel);
+
+  int64_t expectedFp = 0;
+  int expectedSize = 0;
+  if (isScale) {
+    expectedFp = uvms_msgs::coop_scale_t::getHash();
+    expectedSize = scaleEncodedSize();
+  } else {
+    switch (cfg_.policy) {
+      case PolicyKind::Mean:
+        expectedFp = uvms_msgs::coop_twist_t::getHash();
+        break;
+      case PolicyKind::Weighted:
+        expectedFp = uvms_msgs::coop_twist_mu_t::getHash();
+        break;
+      case PolicyKind::Projected:
+        expectedFp = uvms_msgs::coop_twist_ext_t::getHash();
+        break;
+    }
+    expectedSize = encodedSize(cfg_.policy);
+  }
+  if (size >= 8 && readFingerprint(data) != expectedFp) return count(Verdict::Malformed);
+  if (size < expectedSize) return count(Verdict::Truncated);
+  if (size > expectedSize) return count(Verdict::Malformed);
+
+  int id = -1;
+  int32_t seq = -1;
+  Proposal p;
+  double scale = 1.0;
+  if (isScale) {
+    uvms_msgs::coop_scale_t m;
+    if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+    id = m.agent_id;
+    seq = m.seq;
+    scale = m.scale;
+  } else {
+    switch (cfg_.policy) {
+      case PolicyKind::Mean: {
+        uvms_msgs::coop_twist_t m;
+        if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+        id = m.agent_id;
+        seq = m.seq;
+        for (int i = 0; i < 6; ++i) p.xdot(i) = m.xdot[i];
+        p.mu = 1.0;
+        break;
+      }
+      case PolicyKind::Weighted: {
+        uvms_msgs::coop_twist_mu_t m;
+        if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+        id = m.agent_id;
+        seq = m.seq;
+        for (int i = 0; i < 6; ++i) p.xdot(i) = m.xdot[i];
+        p.mu = m.mu;
+        break;
+      }
+      case PolicyKind::Projected: {
+        uvms_msgs::coop_twist_ext_t m;
+        if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+        id = m.agent_id;
+        seq = m.seq;
+        for (int i = 0; i < 6; ++i) p.xdot(i) = m.xdot[i];
+        p.mu = m.mu;
+        for (int i = 0; i < 21; ++i)
+          if (!std::isfinite(m.h_upper[i])) return count(Verdict::NonFinite);
+        unpackUpper(m.h_upper, p.H);
+        break;
+      }
+    }
+  }
+  if (id == cfg_.self_id) return count(Verdict::OwnEcho);
+  const int k = partnerIndex(id);
+  if (k < 0) return count(Verdict::ForeignAgent);
+  Slot& s = slots_[static_cast<std::size_t>(k)];
+  if (isScale) {
+    if (!std::isfinite(scale)) return count(Verdict::NonFinite);
+    if (seq < 0 || !(scale > 0.0 && scale <= 1.0)) return count(Verdict::InvalidValue);
+    if (s.hasScale && seq == s.scaleSeq) return count(Verdict::Duplicate);
+    if (s.hasScale && seq < s.scaleSeq) return count(Verdict::OutOfOrder);
+    s.hasScale = true;
+    s.scaleSeq = seq;
+    s.scale = scale;
+    return count(Verdict::Accepted);
+  }
+  if (!p.xdot.allFinite() || !std::isfinite(p.mu)) return count(Verdict::NonFinite);
+  if (seq < 0 || !(p.mu > 0.0)) return count(Verdict::InvalidValue);
+  if (cfg_.policy == PolicyKind::Projected && !validH(p.H)) return count(Verdict::InvalidValue);
+  if (s.has && seq == s.last.seq) return count(Verdict::Duplicate);
+  if (s.has && seq < s.last.seq) return count(Verdict::OutOfOrder);
+  p.agent_id = id;
+  p.seq = seq;
+  s.last = p;
+  s.has = true;
+  return count(Verdict::Accepted);
+}
+
+int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept {
+  int n = 0;
+  bool selfPlaced = false;
+  for (int k = 0; k <= numPartners_; ++k) {
+    const Slot* s = k < numPartners_ ? &slots_[static_cast<std::size_t>(k)] : nullptr;
+    if (!selfPlaced && (s == nullptr || s->id > cfg_.self_id)) {
+      out[n] = own;
+      out[n].agent_id = cfg_.self_id;
+      if (selfIndex) *selfIndex = n;
+      ++n;
+      selfPlaced = true;
+    }
+    if (s == nullptr) break;
+    if (!s->has) {
+      ++counters_.missing;
+      continue;
+    }
+    if (s->last.seq != seq) ++counters_.held;
+    out[n++] = s->last;
+  }
+  return n;
+}
+
+double Exchange::commonScale(int32_t seq, double ownScale) noexcept {
+  double s = ownScale;
+  for (int k = 0; k < numPartners_; ++k) {
+    const Slot& sl = slots_[static_cast<std::size_t>(k)];
+    if (!sl.hasScale) {
+      ++counters_.scale_missing;
+      continue;
+    }
+    if (sl.scaleSeq != seq) ++counters_.scale_held;
+    s = std::min(s, sl.scale);
+  }
+  return s;
+}
+
+int Exchange::freshProposals(int32_t seq) const noexcept {
+  int n = 0;
+  for (int k = 0; k < numPartners_; ++k) {
+    const Slot& s = slots_[static_cast<std::size_t>(k)];
+    if (s.has && s.last.seq == seq) ++n;
+  }
+  return n;
+}
+
+int Exchange::freshScales(int32_t seq) const noexcept {
+  int n = 0;
+  for (int k = 0; k < numPartners_; ++k) {
+    const Slot& s = slots_[static_cast<std::size_t>(k)];
+    if (s.hasScale && s.scaleSeq == seq) ++n;
+  }
+  return n;
+}
+
+}  // namespace uvms::coop

@@ -1,0 +1,363 @@
+// Exchange messages: sizes, codec round trip, and rejection of every kind of bad message.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <uvms_msgs/coop_scale_t.hpp>
+#include <uvms_msgs/coop_twist_ext_t.hpp>
+#include <uvms_msgs/coop_twist_mu_t.hpp>
+#include <uvms_msgs/coop_twist_t.hpp>
+#include <vector>
+
+#include "support/alloc_counter.hpp"
+#include "uvms/coop/messages.hpp"
+
+using namespace uvms;
+using namespace uvms::coop;
+
+namespace {
+
+ExchangeConfig cfg(int self, std::vector<int> partners, PolicyKind p, const char* obj = "BAR") {
+  ExchangeConfig c;
+  c.object = obj;
+  c.self_id = self;
+  c.partners = std::move(partners);
+  c.policy = p;
+  return c;
+}
+
+Proposal proposal(int id, int seq, double base) {
+  Proposal p;
+  p.agent_id = id;
+  p.seq = seq;
+  for (int i = 0; i < 6; ++i) p.xdot(i) = base + 0.1 * i;
+  p.mu = 0.5 + base;
+  Matrix6 A = Matrix6::Random();
+  Eigen::SelfAdjointEigenSolver<Matrix6> es(A + A.transpose());
+  Vector6 ev;
+  ev << 1.0, 1.0, 0.9, 0.5, 0.1, 0.0;
+  p.H = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+  return p;
+}
+
+std::vector<uint8_t> bytesOf(const Exchange& ex) {
+  return std::vector<uint8_t>(ex.proposalBytes(), ex.proposalBytes() + ex.proposalSize());
+}
+
+const PolicyKind kAll[] = {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected};
+
+}  // namespace
+
+TEST(CoopMessages, EncodedSizesAreTheClaimedPayload) {
+  // LCM encoding = 8-byte type fingerprint + fields. Paper: id (int16) + seq (int32) + 6 doubles.
+  EXPECT_EQ(encodedSize(PolicyKind::Mean), 8 + 2 + 4 + 6 * 8);
+  EXPECT_EQ(encodedSize(PolicyKind::Mean), 62);
+  EXPECT_EQ(encodedSize(PolicyKind::Weighted), 8 + 2 + 4 + 7 * 8);
+  EXPECT_EQ(encodedSize(PolicyKind::Weighted), 70);
+  EXPECT_EQ(encodedSize(PolicyKind::Projected), 8 + 2 + 4 + 28 * 8);
+  EXPECT_EQ(encodedSize(PolicyKind::Projected), 238);
+  EXPECT_EQ(scaleEncodedSize(), 8 + 2 + 4 + 8);
+  EXPECT_EQ(scaleEncodedSize(), 22);
+  // The generated types really hold that many numbers.
+  uvms_msgs::coop_twist_t t;
+  uvms_msgs::coop_twist_ext_t e;
+  EXPECT_EQ(sizeof(t.xdot) / sizeof(double), 6u);
+  EXPECT_EQ(sizeof(e.h_upper) / sizeof(double), 21u);
+  for (PolicyKind p : kAll) {
+    Exchange ex(cfg(1, {2}, p));
+    ASSERT_EQ(ex.packProposal(proposal(1, 0, 0.1)), Status::Ok);
+    EXPECT_EQ(ex.proposalSize(), encodedSize(p));
+    ASSERT_EQ(ex.packScale(0, 0.5), Status::Ok);
+    EXPECT_EQ(ex.scaleSize(), 22);
+  }
+}
+
+TEST(CoopMessages, RoundTripIsBitExact) {
+  for (PolicyKind p : kAll) {
+    Exchange a(cfg(1, {2}, p)), b(cfg(2, {1}, p));
+    const Proposal pa = proposal(1, 7, 0.3);
+    ASSERT_EQ(a.packProposal(pa), Status::Ok);
+    EXPECT_EQ(b.receive(a.twistChannel().c_str(), a.proposalBytes(), a.proposalSize()), Verdict::Accepted);
+    Proposal out[kMaxAgents];
+    int self = -1;
+    const int n = b.gather(7, proposal(2, 7, 0.9), out, &self);
+    ASSERT_EQ(n, 2);
+    EXPECT_EQ(self, 1);
+    EXPECT_EQ(out[0].agent_id, 1);
+    EXPECT_EQ(out[0].seq, 7);
+    for (int i = 0; i < 6; ++i) EXPECT_EQ(out[0].xdot(i), pa.xdot(i));  // bit-identical
+    if (p != PolicyKind::Mean) {
+      EXPECT_EQ(out[0].mu, pa.mu);
+    }
+    if (p == PolicyKind::Projected) {
+      for (int i = 0; i < 6; ++i)
+        for (int j = i; j < 6; ++j) EXPECT_EQ(out[0].H(i, j), pa.H(i, j));
+      EXPECT_EQ((out[0].H - out[0].H.transpose()).norm(), 0.0);
+    } else {
+      EXPECT_EQ((out[0].H - Matrix6::Identity()).norm(), 0.0);
+    }
+    EXPECT_EQ(b.counters().accepted, 1u);
+    EXPECT_EQ(b.counters().rejected(), 0u);
+    EXPECT_EQ(b.counters().held, 0u);
+  }
+}
+
+TEST(CoopMessages, TruncatedAndTrailingBytesRejected) {
+  for (PolicyKind p : kAll) {
+    Exchange a(cfg(1, {2}, p)), b(cfg(2, {1}, p));
+    ASSERT_EQ(a.packProposal(proposal(1, 0, 0.1)), Status::Ok);
+    const auto bytes = bytesOf(a);
+    for (std::size_t len = 0; len < bytes.size(); ++len)
+      EXPECT_EQ(b.receive(a.twistChannel().c_str(), bytes.data(), static_cast<int>(len)), Verdict::Truncated)
+          << len;
+    auto longer = bytes;
+    longer.push_back(0);
+    EXPECT_EQ(b.receive(a.twistChannel().c_str(), longer.data(), static_cast<int>(longer.size())),
+              Verdict::Malformed);
+    EXPECT_EQ(b.counters().truncated, bytes.size());
+    EXPECT_EQ(b.counters().malformed, 1u);
+    EXPECT_EQ(b.counters().accepted, 0u);
+    Proposal out[kMaxAgents];
+    int self = -1;
+    EXPECT_EQ(b.gather(0, proposal(2, 0, 0.0), out, &self), 1);  // nothing reached the solver
+    EXPECT_EQ(b.counters().missing, 1u);
+  }
+}
+
+TEST(CoopMessages, WrongTypeOnChannelIsMalformed) {
+  // A mean-policy agent's message (coop_twist_t) sent on a weighted channel: fingerprint mismatch.
+  Exchange mean(cfg(1, {2}, PolicyKind::Mean)), weighted(cfg(2, {1}, PolicyKind::Weighted));
+  ASSERT_EQ(mean.packProposal(proposal(1, 0, 0.1)), Status::Ok);
+  EXPECT_EQ(weighted.receive(weighted.twistChannel().c_str(), mean.proposalBytes(), mean.proposalSize()),
+            Verdict::Malformed);
+  // A scale message on the twist channel and vice versa.
+  ASSERT_EQ(mean.packScale(0, 0.7), Status::Ok);
+  EXPECT_EQ(weighted.receive(weighted.twistChannel().c_str(), mean.scaleBytes(), mean.scaleSize()),
+            Verdict::Malformed);
+  Exchange w1(cfg(1, {2}, PolicyKind::Weighted));
+  ASSERT_EQ(w1.packProposal(proposal(1, 0, 0.1)), Status::Ok);
+  EXPECT_EQ(weighted.receive(weighted.scaleChannel().c_str(), w1.proposalBytes(), w1.proposalSize()),
+            Verdict::Malformed);
+  EXPECT_EQ(weighted.counters().malformed, 3u);
+  EXPECT_EQ(weighted.counters().accepted, 0u);
+}
+
+TEST(CoopMessages, RandomGarbageNeverAcceptedNeverCrashes) {
+  std::mt19937 rng(42);
+  std::uniform_int_distribution<int> len(0, 300), byte(0, 255);
+  for (PolicyKind p : kAll) {
+    Exchange b(cfg(2, {1, 3}, p));
+    std::vector<uint8_t> buf(300);
+    for (int k = 0; k < 20000; ++k) {
+      const int n = len(rng);
+      for (int i = 0; i < n; ++i) buf[static_cast<std::size_t>(i)] = static_cast<uint8_t>(byte(rng));
+      const char* ch = (k % 2) ? b.twistChannel().c_str() : b.scaleChannel().c_str();
+      EXPECT_NE(b.receive(ch, buf.data(), n), Verdict::Accepted);
+    }
+    EXPECT_EQ(b.counters().accepted, 0u);
+    EXPECT_EQ(b.counters().rejected(), 40000u / 2u);
+  }
+}
+
+TEST(CoopMessages, RandomGarbageWithValidHeaderIsValidatedField) {
+  // Valid fingerprint and length but random payload bytes: only messages whose fields all pass
+  // validation (finite numbers, known sender, mu > 0, admissible H, increasing seq) get through.
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> byte(0, 255);
+  for (PolicyKind p : kAll) {
+    Exchange a(cfg(1, {2}, p)), b(cfg(2, {1}, p));
+    ASSERT_EQ(a.packProposal(proposal(1, 0, 0.1)), Status::Ok);
+    auto bytes = bytesOf(a);
+    for (int k = 0; k < 5000; ++k) {
+      auto m = bytes;
+      for (std::size_t i = 8; i < m.size(); ++i) m[i] = static_cast<uint8_t>(byte(rng));
+      const Verdict v = b.receive(a.twistChannel().c_str(), m.data(), static_cast<int>(m.size()));
+      EXPECT_TRUE(v == Verdict::ForeignAgent || v == Verdict::NonFinite || v == Verdict::InvalidValue ||
+                  v == Verdict::OwnEcho || v == Verdict::Duplicate || v == Verdict::OutOfOrder ||
+                  v == Verdict::Accepted)
+          << verdictName(v);
+    }
+    // Whatever was accepted is finite and valid.
+    Proposal out[kMaxAgents];
+    int self = -1;
+    const int n = b.gather(0, proposal(2, 0, 0.0), out, &self);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_TRUE(out[i].xdot.allFinite());
+      EXPECT_TRUE(std::isfinite(out[i].mu) && out[i].mu > 0.0);
+      EXPECT_TRUE(out[i].H.allFinite());
+    }
+  }
+}
+
+TEST(CoopMessages, DuplicateOutOfOrderForeignEchoAndWrongObject) {
+  const PolicyKind p = PolicyKind::Weighted;
+  Exchange a(cfg(1, {2, 3}, p)), b(cfg(2, {1, 3}, p)), stranger(cfg(9, {2}, p));
+  Exchange otherObject(cfg(1, {2, 3}, p, "CRATE"));
+  const char* ch = b.twistChannel().c_str();
+  auto send = [&](Exchange& from, int seq) {
+    EXPECT_EQ(from.packProposal(proposal(from.config().self_id, seq, 0.1 * seq)), Status::Ok);
+    return b.receive(ch, from.proposalBytes(), from.proposalSize());
+  };
+  EXPECT_EQ(send(a, 5), Verdict::Accepted);
+  EXPECT_EQ(send(a, 5), Verdict::Duplicate);
+  EXPECT_EQ(send(a, 4), Verdict::OutOfOrder);
+  EXPECT_EQ(send(a, 6), Verdict::Accepted);
+  EXPECT_EQ(send(stranger, 7), Verdict::ForeignAgent);  // id 9 is not a configured partner
+  EXPECT_EQ(send(b, 7), Verdict::OwnEcho);
+  // Another object's message on its own channel reaches this endpoint (same bus): rejected.
+  ASSERT_EQ(otherObject.packProposal(proposal(1, 8, 0.0)), Status::Ok);
+  EXPECT_EQ(
+      b.receive(otherObject.twistChannel().c_str(), otherObject.proposalBytes(), otherObject.proposalSize()),
+      Verdict::UnknownChannel);
+  const auto& c = b.counters();
+  EXPECT_EQ(c.accepted, 2u);
+  EXPECT_EQ(c.duplicate, 1u);
+  EXPECT_EQ(c.out_of_order, 1u);
+  EXPECT_EQ(c.foreign_agent, 1u);
+  EXPECT_EQ(c.own_echo, 1u);
+  EXPECT_EQ(c.unknown_channel, 1u);
+  EXPECT_EQ(c.rejected(), 4u);
+  // The stored payload is the seq-6 one.
+  Proposal out[kMaxAgents];
+  int self = -1;
+  ASSERT_EQ(b.gather(6, proposal(2, 6, 0.0), out, &self), 2);  // agent 3 missing
+  EXPECT_EQ(out[0].agent_id, 1);
+  EXPECT_EQ(out[0].seq, 6);
+  EXPECT_DOUBLE_EQ(out[0].xdot(0), 0.6);
+  EXPECT_EQ(b.counters().missing, 1u);
+}
+
+TEST(CoopMessages, NonFiniteAndInvalidValuesRejected) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  Exchange b(cfg(2, {1}, PolicyKind::Projected));
+  const char* ch = b.twistChannel().c_str();
+  int seq = 0;
+  // Hand-encode messages that our encoder would refuse.
+  auto sendExt = [&](double x0, double mu, double h00, double h01) {
+    uvms_msgs::coop_twist_ext_t m{};
+    m.agent_id = 1;
+    m.seq = seq++;
+    for (double& x : m.xdot) x = 0.1;
+    m.xdot[0] = x0;
+    m.mu = mu;
+    Matrix6 H = Matrix6::Identity();
+    packUpper(H, m.h_upper);
+    m.h_upper[0] = h00;
+    m.h_upper[1] = h01;
+    std::vector<uint8_t> buf(static_cast<std::size_t>(m.getEncodedSize()));
+    m.encode(buf.data(), 0, static_cast<int>(buf.size()));
+    return b.receive(ch, buf.data(), static_cast<int>(buf.size()));
+  };
+  EXPECT_EQ(sendExt(nan, 1.0, 1.0, 0.0), Verdict::NonFinite);
+  EXPECT_EQ(sendExt(inf, 1.0, 1.0, 0.0), Verdict::NonFinite);
+  EXPECT_EQ(sendExt(0.1, nan, 1.0, 0.0), Verdict::NonFinite);
+  EXPECT_EQ(sendExt(0.1, 1.0, nan, 0.0), Verdict::NonFinite);
+  EXPECT_EQ(sendExt(0.1, 0.0, 1.0, 0.0), Verdict::InvalidValue);  // mu must be > 0
+  EXPECT_EQ(sendExt(0.1, -1.0, 1.0, 0.0), Verdict::InvalidValue);
+  EXPECT_EQ(sendExt(0.1, 1.0, 2.0, 0.0), Verdict::InvalidValue);   // eigenvalue 2 > 1
+  EXPECT_EQ(sendExt(0.1, 1.0, 1.0, 0.9), Verdict::InvalidValue);   // eigenvalue 1.9
+  EXPECT_EQ(sendExt(0.1, 1.0, -0.5, 0.0), Verdict::InvalidValue);  // negative eigenvalue
+  EXPECT_EQ(sendExt(0.1, 1.0, 1.0, 0.0), Verdict::Accepted);
+  EXPECT_EQ(b.counters().non_finite, 4u);
+  EXPECT_EQ(b.counters().invalid_value, 5u);
+  // Negative sequence numbers.
+  uvms_msgs::coop_scale_t s{};
+  s.agent_id = 1;
+  s.seq = -3;
+  s.scale = 0.5;
+  std::vector<uint8_t> buf(22);
+  s.encode(buf.data(), 0, 22);
+  EXPECT_EQ(b.receive(b.scaleChannel().c_str(), buf.data(), 22), Verdict::InvalidValue);
+  for (double bad : {0.0, -0.1, 1.5}) {
+    s.seq = 1;
+    s.scale = bad;
+    s.encode(buf.data(), 0, 22);
+    EXPECT_EQ(b.receive(b.scaleChannel().c_str(), buf.data(), 22), Verdict::InvalidValue);
+  }
+  s.scale = nan;
+  s.encode(buf.data(), 0, 22);
+  EXPECT_EQ(b.receive(b.scaleChannel().c_str(), buf.data(), 22), Verdict::NonFinite);
+  s.scale = 0.25;
+  s.encode(buf.data(), 0, 22);
+  EXPECT_EQ(b.receive(b.scaleChannel().c_str(), buf.data(), 22), Verdict::Accepted);
+  EXPECT_EQ(b.commonScale(1, 0.9), 0.25);
+  EXPECT_EQ(b.commonScale(1, 0.1), 0.1);
+  // The encoder itself refuses to send invalid numbers.
+  Proposal bad = proposal(2, 0, 0.0);
+  bad.xdot(3) = nan;
+  EXPECT_EQ(b.packProposal(bad), Status::NonFiniteInput);
+  EXPECT_EQ(b.proposalSize(), 0);
+  EXPECT_EQ(b.packScale(0, nan), Status::NonFiniteInput);
+  EXPECT_EQ(b.packScale(0, 0.0), Status::InvalidArgument);
+  EXPECT_EQ(b.packScale(-1, 0.5), Status::InvalidArgument);
+}
+
+TEST(CoopMessages, GatherOrdersByIdAndHoldsLastPacket) {
+  const PolicyKind p = PolicyKind::Mean;
+  Exchange a1(cfg(1, {5, 3}, p)), a3(cfg(3, {1, 5}, p)), a5(cfg(5, {1, 3}, p));
+  auto deliver = [](Exchange& from, Exchange& to, int seq) {
+    EXPECT_EQ(from.packProposal(proposal(from.config().self_id, seq, from.config().self_id + seq)),
+              Status::Ok);
+    return to.receive(to.twistChannel().c_str(), from.proposalBytes(), from.proposalSize());
+  };
+  EXPECT_EQ(deliver(a1, a3, 0), Verdict::Accepted);
+  EXPECT_EQ(deliver(a5, a3, 0), Verdict::Accepted);
+  Proposal out[kMaxAgents];
+  int self = -1;
+  ASSERT_EQ(a3.gather(0, proposal(3, 0, 3.0), out, &self), 3);
+  EXPECT_EQ(out[0].agent_id, 1);
+  EXPECT_EQ(out[1].agent_id, 3);
+  EXPECT_EQ(out[2].agent_id, 5);
+  EXPECT_EQ(self, 1);
+  EXPECT_EQ(a3.counters().held, 0u);
+  EXPECT_EQ(a3.freshProposals(0), 2);
+  // Cycle 1: agent 5's packet is lost -> its cycle-0 payload is held and counted.
+  EXPECT_EQ(deliver(a1, a3, 1), Verdict::Accepted);
+  EXPECT_EQ(a3.freshProposals(1), 1);
+  ASSERT_EQ(a3.gather(1, proposal(3, 1, 4.0), out, &self), 3);
+  EXPECT_EQ(out[2].seq, 0);
+  EXPECT_DOUBLE_EQ(out[2].xdot(0), 5.0);
+  EXPECT_EQ(a3.counters().held, 1u);
+}
+
+TEST(CoopMessages, ConfigurationErrorsThrow) {
+  EXPECT_THROW(Exchange(cfg(1, {}, PolicyKind::Mean)), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(1, {1}, PolicyKind::Mean)), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(1, {2, 2}, PolicyKind::Mean)), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(1, {2}, PolicyKind::Mean, "bad name")), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(1, {2}, PolicyKind::Mean, "")), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(-1, {2}, PolicyKind::Mean)), std::invalid_argument);
+  EXPECT_THROW(Exchange(cfg(1, {2, 3, 4, 5, 6, 7, 8, 9}, PolicyKind::Mean)), std::invalid_argument);
+  EXPECT_THROW(parsePolicy("median"), std::invalid_argument);
+  EXPECT_EQ(parsePolicy("projected"), PolicyKind::Projected);
+}
+
+TEST(CoopMessages, ExchangePathIsAllocationFree) {
+  for (PolicyKind p : kAll) {
+    Exchange a(cfg(1, {2, 3}, p)), b(cfg(2, {1, 3}, p));
+    const Proposal pa = proposal(1, 0, 0.1), pb = proposal(2, 0, 0.2);
+    Proposal out[kMaxAgents];
+    int self = -1;
+    std::vector<uint8_t> junk(40, 0xAB);
+    uvms::testing::AllocationCounter counter;
+    for (int seq = 0; seq < 50; ++seq) {
+      Proposal q = pa;
+      q.seq = seq;
+      a.packProposal(q);
+      a.packScale(seq, 0.8);
+      b.receive(b.twistChannel().c_str(), a.proposalBytes(), a.proposalSize());
+      b.receive(b.twistChannel().c_str(), a.proposalBytes(), a.proposalSize());  // duplicate
+      b.receive(b.twistChannel().c_str(), junk.data(), static_cast<int>(junk.size()));
+      b.receive(b.scaleChannel().c_str(), a.scaleBytes(), a.scaleSize());
+      Proposal own = pb;
+      own.seq = seq;
+      b.gather(seq, own, out, &self);
+      b.commonScale(seq, 1.0);
+    }
+    EXPECT_EQ(counter.count(), 0u);
+    EXPECT_EQ(b.counters().accepted, 100u);
+  }
+}
