@@ -123,6 +123,11 @@ Status levelOperators(ConstMatrixRef J, ConstVectorRef a, MatrixRef Q, const Reg
 class HierarchyData {
  public:
   explicit HierarchyData(const HierarchyModel& model);
+  HierarchyData(const HierarchyData& other);  // deep copy (allocates: not for the cycle)
+  HierarchyData& operator=(const HierarchyData& other);
+  HierarchyData(HierarchyData&&) noexcept = default;
+  HierarchyData& operator=(HierarchyData&&) noexcept = default;
+  ~HierarchyData() = default;
 
   std::vector<LevelInput> level;  // one per level, sizes fixed: J rows x dof, a rows, xref rows
   Vector transition;              // a_T per level (default 1)

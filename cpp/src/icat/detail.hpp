@@ -1,0 +1,109 @@
+// Internal building blocks of the fast iCAT solver. Not a public header.
+//
+// All workspace uses Eigen matrices with a compile-time *maximum* size (kMaxDim), so that Eigen's
+// decompositions (LLT, SelfAdjointEigenSolver, HouseholderQR) and their internal temporaries never
+// touch the heap, whatever the run-time sizes are.
+#pragma once
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+
+#include "uvms/icat/hierarchy.hpp"
+#include "uvms/icat/pinv_reg.hpp"
+
+namespace uvms::icat::detail {
+
+constexpr int kMaxDim = 32;  // maximum dof and maximum rows of one level
+using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxDim, kMaxDim>;
+using SVec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxDim, 1>;
+// Y of the factored form has up to (rows + r) < dof rows; the N x N form never exceeds dof.
+
+// out = pinv_reg(S; lambda, eta) * rhs for a symmetric positive semi-definite S (d x d).
+// Shortcut (3): if LLT of S - eta I succeeds, every eigenvalue exceeds eta, b(.) = 0 there and
+// pinv_reg(S) = S^-1 exactly (two triangular solves). Otherwise a symmetric eigendecomposition with
+// f(s) = s / (s^2 + b(s)) on the eigenvalues (shortcut (1)).
+struct PsdSolver {
+  Eigen::LLT<SMat> llt;
+  Eigen::SelfAdjointEigenSolver<SMat> eig;
+  SMat shifted;
+  SMat tmp;
+  SVec f;
+  int choleskyCount = 0;
+  int eigenCount = 0;
+
+  template <typename Rhs, typename Out>
+  void apply(const SMat& S, double lambda, double eta, const Rhs& rhs, Out& out) noexcept;
+};
+
+// Workspace and algorithm of one level, on the compacted active rows.
+struct LevelCore {
+  // compacted inputs
+  SMat Jc;   // m' x N active rows of J
+  SVec ac;   // m' activations (> 0)
+  SVec xc;   // m' references
+  SVec sa;   // sqrt(a)
+  SVec a32;  // a^(3/2)
+  SMat Gc;   // m' x N  G = Jc Q
+  SMat F;    // m' x N  sqrt(A) G
+  SMat S;    // Gram / normal matrix
+  SMat rhs;
+  SMat Z;
+  SMat X1;   // N x m'
+  SMat X2;   // N x m'
+  SMat Wc;   // m' x m'
+  SMat QX2;  // N x m'
+  SMat Kc;   // N x m'
+  SMat E;    // N x N
+  SMat Y;    // (m'+r) x N
+  SMat RVt;  // r x N
+  SVec tmpm;
+  SVec tmpN;
+  int idx[kMaxDim];
+  int m = 0;  // active rows
+  PsdSolver psd;
+  Eigen::HouseholderQR<SMat> qr;
+};
+
+// Dense I - Q factored as U V^T (shortcut (4)); valid while r < N.
+struct Factors {
+  SMat U;
+  SMat V;
+  int r = 0;
+  bool valid = true;
+};
+
+// Gathers the active rows (a_i * scale > 0) of (J, a, xref) into core.
+void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double* xref,
+                  LevelCore& c) noexcept;
+
+// Computes X2, X1, Wc, QX2, Kc for the gathered level given dense Q, with optional factors
+// (nullptr: build the N x N control-regularised matrix from Q, unless qIsIdentity).
+void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
+                  double w, LevelCore& c) noexcept;
+
+template <typename Rhs, typename Out>
+void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs, Out& out) noexcept {
+  const Eigen::Index d = Sm.rows();
+  shifted = Sm;
+  shifted.diagonal().array() -= eta;
+  llt.compute(shifted);
+  if (llt.info() == Eigen::Success) {
+    ++choleskyCount;
+    llt.compute(Sm);
+    if (llt.info() == Eigen::Success) {
+      out = rhs;
+      llt.solveInPlace(out);
+      return;
+    }
+  }
+  ++eigenCount;
+  eig.compute(Sm, Eigen::ComputeEigenvectors);
+  f.resize(d);
+  for (Eigen::Index i = 0; i < d; ++i) f(i) = regInverse(eig.eigenvalues()(i), lambda, eta);
+  tmp.resize(d, rhs.cols());
+  tmp.noalias() = eig.eigenvectors().transpose() * rhs;
+  for (Eigen::Index i = 0; i < d; ++i) tmp.row(i) *= f(i);
+  out.noalias() = eig.eigenvectors() * tmp;
+}
+
+}  // namespace uvms::icat::detail

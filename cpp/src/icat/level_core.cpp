@@ -1,0 +1,113 @@
+// The fast iCAT level (algorithm.md 2.3) with the exact shortcuts documented in detail.hpp.
+#include <cmath>
+
+#include "detail.hpp"
+
+namespace uvms::icat::detail {
+
+void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double* xref,
+                  LevelCore& c) noexcept {
+  const Eigen::Index m = J.rows();
+  const Eigen::Index N = J.cols();
+  int k = 0;
+  for (Eigen::Index i = 0; i < m; ++i)
+    if (a(i) * scale > 0.0) c.idx[k++] = static_cast<int>(i);
+  c.m = k;
+  c.Jc.resize(k, N);
+  c.ac.resize(k);
+  c.xc.resize(k);
+  c.sa.resize(k);
+  c.a32.resize(k);
+  for (int j = 0; j < k; ++j) {
+    const int i = c.idx[j];
+    c.Jc.row(j) = J.row(i);
+    const double ai = a(i) * scale;
+    c.ac(j) = ai;
+    c.xc(j) = xref ? xref[i] : 0.0;
+    c.sa(j) = std::sqrt(ai);
+    c.a32(j) = ai * c.sa(j);
+  }
+}
+
+void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
+                  double w, LevelCore& c) noexcept {
+  const Eigen::Index N = Q.rows();
+  const Eigen::Index m = c.m;
+  const double lam = reg.lambda;
+  const double eta = reg.eta;
+
+  // G = J Q, F = sqrt(A) G.
+  if (qIsIdentity) {
+    c.Gc = c.Jc;
+  } else {
+    c.Gc.resize(m, N);
+    c.Gc.noalias() = c.Jc * Q;
+  }
+  c.F = c.sa.asDiagonal() * c.Gc;
+
+  // X2 = pinv_reg(F^T F) F^T A^(3/2)  (G^T A^2 = F^T A^(3/2)).
+  c.X2.resize(N, m);
+  if (m < N) {
+    // Gram identity (2): X2 = F^T pinv_reg(F F^T) A^(3/2), an m x m problem.
+    c.S.resize(m, m);
+    c.S.noalias() = c.F * c.F.transpose();
+    c.rhs = c.a32.asDiagonal().toDenseMatrix();
+    c.Z.resize(m, m);
+    c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
+    c.X2.noalias() = c.F.transpose() * c.Z;
+  } else {
+    c.S.resize(N, N);
+    c.S.noalias() = c.F.transpose() * c.F;
+    c.rhs.resize(N, m);
+    c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
+    c.psd.apply(c.S, lam, eta, c.rhs, c.X2);
+  }
+
+  // X1 = pinv_reg(B + w E^T E) G^T A^2, E = I - Q.
+  c.X1.resize(N, m);
+  if (qIsIdentity || w == 0.0) {
+    c.X1 = c.X2;  // E = 0 (first level) or no control-direction term: the same matrix as X2
+  } else if (factors && factors->valid && m + factors->r < N) {
+    // Factored form (4): E = U V^T, R^T R = U^T U, Y = [F; sqrt(w) R V^T], B + w E^T E = Y^T Y.
+    const int r = factors->r;
+    const Eigen::Index p = m + r;
+    c.qr.compute(factors->U.leftCols(r));
+    c.RVt.resize(r, N);
+    c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>() *
+                      factors->V.leftCols(r).transpose();
+    c.Y.resize(p, N);
+    c.Y.topRows(m) = c.F;
+    c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
+    c.S.resize(p, p);
+    c.S.noalias() = c.Y * c.Y.transpose();
+    c.rhs.setZero(p, m);
+    c.rhs.topRows(m).diagonal() = c.a32;
+    c.Z.resize(p, m);
+    c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
+    c.X1.noalias() = c.Y.transpose() * c.Z;
+  } else {
+    // N x N form: B + w (I - Q)^T (I - Q).
+    c.E = -Q;
+    c.E.diagonal().array() += 1.0;
+    c.S.resize(N, N);
+    c.S.noalias() = c.F.transpose() * c.F;
+    c.S.noalias() += w * (c.E.transpose() * c.E);
+    c.rhs.resize(N, m);
+    c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
+    c.psd.apply(c.S, lam, eta, c.rhs, c.X1);
+  }
+
+  // W = G X1, K = Q X2 W.
+  c.Wc.resize(m, m);
+  c.Wc.noalias() = c.Gc * c.X1;
+  if (qIsIdentity) {
+    c.QX2 = c.X2;
+  } else {
+    c.QX2.resize(N, m);
+    c.QX2.noalias() = Q * c.X2;
+  }
+  c.Kc.resize(N, m);
+  c.Kc.noalias() = c.QX2 * c.Wc;
+}
+
+}  // namespace uvms::icat::detail
