@@ -36,6 +36,7 @@ tasks:
     cone_ratio: 0.8                   # cone = 0.8 x half FOV of the camera (vehicle YAML)
     band: 0.1
     gain: 0.5
+    saturation: 0.1                   # rad/s
   - name: camera_positioning          # 5.5, goal and object inside the cone of the down camera
     type: camera_centring_positioning
     camera: positioning
@@ -43,6 +44,7 @@ tasks:
     cone_ratio: 0.8
     band: 0.1
     gain: 0.5
+    saturation: 0.1                   # rad/s
   - name: camera_height_distance      # 5.6, positioning camera above and near the goal
     type: camera_height_distance
     camera: positioning
@@ -51,6 +53,7 @@ tasks:
     distance_max: 0.5
     distance_band: 0.2
     gain: 0.5
+    saturation: 0.1                   # m/s
   - name: object                      # 5.7, grasped-object pose
     type: object_pose
     gain_position: 0.3

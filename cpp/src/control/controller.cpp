@@ -26,6 +26,7 @@ struct Controller::Impl {
   std::vector<tasks::TaskOutput> outs;
   std::vector<int> level_of, row_offset;
   std::vector<std::string> level_names;
+  std::vector<int> always_active;  // levels whose a_T is 1 whatever the action (physical constraints)
 
   std::unique_ptr<icat::HierarchyModel> hm;
   std::unique_ptr<icat::HierarchyData> hd;
@@ -158,6 +159,7 @@ Controller::Controller(const std::string& mission_file, const tasks::TaskRegistr
         I.row_offset[static_cast<std::size_t>(ti)] = ls.rows;
         ls.rows += I.tasks[static_cast<std::size_t>(ti)]->rows();
       }
+      if (c.getBool("always_active", false)) I.always_active.push_back(static_cast<int>(k));
       ls.reg.lambda = c.getDouble("lambda", ls.reg.lambda);
       ls.reg.eta = c.getDouble("eta", ls.reg.eta);
       c.checkNonNegative("lambda", ls.reg.lambda);
@@ -331,6 +333,7 @@ Status Controller::prepare(double t, const UvmsState& state) noexcept {
   }
   s = I.as->evaluate(*I.am, t, I.hd->transition);
   if (!ok(s)) return failWith(s);
+  for (int k : I.always_active) I.hd->transition(k) = 1.0;
   I.last_t = t;
   I.last = Status::Ok;
   return Status::Ok;

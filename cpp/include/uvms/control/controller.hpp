@@ -13,7 +13,9 @@
 // Mission YAML layout (config/mission_single.yaml documents every key):
 //   vehicle: FILE (relative to the mission file)   goal: {position, rpy_deg}   start: {...}
 //   solver: {weight, damping: {lambda, eta}}  tasks: [{name, type, ...}]
-//   levels: [{name, tasks: [...], lambda, eta}]  actions: {transition_time, initial, list: [{name, levels}]}
+//   levels: [{name, tasks: [...], lambda, eta, always_active}]   (always_active: a_T = 1 in every action
+//           and during every transition, for physical constraints such as the rigid grasp)  actions:
+//           {transition_time, initial, list: [{name, levels}]}
 //   phase_switch: {from, to, task, position_error_below}
 #pragma once
 #include <memory>
