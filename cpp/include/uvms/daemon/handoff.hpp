@@ -1,0 +1,93 @@
+// Plain, trivially copyable records exchanged between the LCM I/O thread and the control thread through
+// SpscQueue (no locks, no allocation). Decoding/validation of LCM messages happens on the I/O thread;
+// the control thread only sees well-formed, finite samples.
+#pragma once
+#include <cstdint>
+
+#include "uvms/daemon/hardware.hpp"
+#include "uvms/daemon/spsc_queue.hpp"
+
+namespace uvms::daemon {
+
+constexpr int kMaxTaskRows = 160;
+constexpr int kMaxTasks = 24;
+constexpr int kMaxLevels = 16;
+
+struct NavSample {
+  double t_rx = 0.0;  // daemon time of reception
+  std::int64_t seq = 0;
+  double position[3] = {};
+  double orientation[4] = {1, 0, 0, 0};  // w, x, y, z (unit, validated)
+  double velocity[6] = {};               // body twist
+};
+
+struct SupervisorSample {
+  double t_rx = 0.0;
+  std::int64_t seq = 0;
+  std::int8_t command = 0;  // supervisor_command_t constants
+  bool has_goal = false;
+  double goal_position[3] = {};
+  double goal_orientation[4] = {1, 0, 0, 0};
+};
+
+struct FaultEvent {
+  double t = 0.0;
+  std::int16_t code = 0;  // fault_report_t constants
+  std::int16_t node_id = 0;
+  std::int32_t detail = 0;
+  bool active = true;
+};
+
+struct LockstepAck {
+  std::int64_t seq = 0;  // tick answered
+  double t = 0.0;
+  std::int64_t cycles = 0;
+};
+
+// One cycle's telemetry and health (the I/O thread turns it into vehicle_state_t, task_state_t,
+// action_state_t and daemon_status_t).
+struct CycleSample {
+  double t = 0.0;
+  std::int64_t cycle = 0;
+  std::int8_t mode = 0;
+  std::int8_t hold_reason = 0;  // HoldReason
+  std::int32_t active_faults = 0;
+  std::int8_t controller_status = 0;
+  std::int16_t action = -1;
+  std::int16_t previous_action = -1;
+  double switch_time = 0.0;
+  bool in_transition = false;
+  int nq = 0;
+  double q[kMaxJoints] = {}, qdot_cmd[kMaxJoints] = {};
+  int n_thrusters = 0;
+  double thruster_speed_cmd[kMaxThrusters] = {};
+  double vehicle_position[3] = {}, vehicle_orientation[4] = {1, 0, 0, 0};
+  double vehicle_velocity_cmd[6] = {};
+  double tool_position[3] = {}, tool_orientation[4] = {1, 0, 0, 0};
+  double goal_position_error[3] = {}, goal_orientation_error[3] = {};
+  // tasks (rows concatenated in task order)
+  int n_tasks = 0;
+  int task_rows[kMaxTasks] = {};
+  double task_level_activation[kMaxTasks] = {};
+  double activation[kMaxTaskRows] = {}, reference[kMaxTaskRows] = {}, error[kMaxTaskRows] = {},
+         value[kMaxTaskRows] = {};
+  int n_levels = 0;
+  double level_activation[kMaxLevels] = {};
+  // loop
+  std::int64_t cycles = 0, deadline_misses = 0, skipped = 0;
+  double cycle_time_last = 0, cycle_time_mean = 0, cycle_time_max = 0;
+  double wakeup_p50 = 0, wakeup_p99 = 0, wakeup_max = 0;
+  double navigation_age = -1, supervisor_age = -1;
+  BusTotals bus;
+};
+
+// The queues shared by one daemon's control thread and its I/O thread.
+struct Handoff {
+  SpscQueue<NavSample, 64> navigation;         // I/O -> control
+  SpscQueue<SupervisorSample, 64> supervisor;  // I/O -> control
+  SpscQueue<CycleSample, 16> cycles;           // control -> I/O
+  SpscQueue<FaultEvent, 256> faults;           // control -> I/O
+  SpscQueue<LockstepAck, 256> acks;            // control -> I/O
+};
+
+}  // namespace uvms::daemon

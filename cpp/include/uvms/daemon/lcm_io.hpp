@@ -1,0 +1,103 @@
+// The daemon's LCM side, on its own non-real-time thread: decodes and validates incoming messages
+// (supervisor commands, navigation, lockstep ticks) and hands them to the control thread through the
+// SPSC queues of Handoff; takes the control thread's cycle samples, fault events and lockstep acks from
+// the queues and publishes vehicle_state_t / task_state_t / action_state_t (telemetry), daemon_status_t
+// and fault_report_t. Messages are decoded from raw buffers: a malformed, truncated, wrongly typed or
+// non-finite message is counted, reported (fault_report_t MESSAGE_REJECTED) and dropped, never trusted.
+// The control thread wakes this thread through an eventfd (a non-blocking write, no allocation).
+#pragma once
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "uvms/daemon/clock.hpp"
+#include "uvms/daemon/config.hpp"
+#include "uvms/daemon/handoff.hpp"
+
+namespace lcm {
+class LCM;
+class ReceiveBuffer;
+}  // namespace lcm
+
+namespace uvms::control {
+class Controller;
+}
+
+namespace uvms::daemon {
+
+struct IoCounters {
+  std::atomic<std::int64_t> received{0};
+  std::atomic<std::int64_t> rejected{0};
+  std::atomic<std::int64_t> published{0};
+  std::atomic<std::int64_t> ticks{0};
+};
+
+struct LoopInfo {  // static facts for daemon_status_t
+  double rate_hz = 100.0;
+  bool lockstep = false;
+  bool realtime_sched = false;
+  bool memory_locked = false;
+};
+
+class LcmIo {
+ public:
+  // Opens the LCM provider (throws std::runtime_error if it cannot). `clock` stamps receptions;
+  // `lockstep` (may be null) is advanced by clock ticks. The controller gives names for telemetry.
+  LcmIo(const DaemonConfig& config, Handoff& handoff, Clock& clock, LockstepClock* lockstep,
+        const control::Controller& controller, const LoopInfo& loop);
+  ~LcmIo();
+  LcmIo(const LcmIo&) = delete;
+  LcmIo& operator=(const LcmIo&) = delete;
+
+  void start();  // spawns the I/O thread
+  void stop();   // joins it (after publishing what is queued)
+  // Wake the I/O thread (control thread, after pushing to the queues). Async-signal and RT safe.
+  void notify() noexcept;
+
+  // Handle one raw incoming message (the LCM callback; public so tests can feed bytes directly).
+  void handleRaw(const std::string& channel, const void* data, std::size_t size);
+  // Publish what the control thread queued (called by the I/O thread; public for tests).
+  void flushOutgoing();
+
+  const IoCounters& counters() const noexcept { return counters_; }
+  void setTelemetryDropped(std::int64_t n) noexcept { telemetry_dropped_seen_ = n; }
+  // Lockstep ticks waiting for the control thread (queue control <- I/O: seq and time).
+  SpscQueue<LockstepAck, 256>& ticks() noexcept { return ticks_; }
+  lcm::LCM& lcm() noexcept { return *lcm_; }
+
+ private:
+  void run();
+  void reject(const std::string& channel, const char* why);
+  void publishCycle(const CycleSample& s);
+  void publishStatus(const CycleSample& s);
+  void publishFault(const FaultEvent& e);
+
+  DaemonConfig cfg_;
+  Handoff& io_;
+  Clock& clock_;
+  LockstepClock* lockstep_;
+  const control::Controller& controller_;
+  LoopInfo loop_;
+  std::unique_ptr<lcm::LCM> lcm_;
+  void* handler_ = nullptr;
+  int wake_fd_ = -1;
+  std::atomic<bool> running_{false};
+  std::thread thread_;
+  IoCounters counters_;
+  SpscQueue<LockstepAck, 256> ticks_;
+  std::int64_t fault_seq_ = 0, status_seq_ = 0, state_seq_ = 0;
+  double last_status_t_ = -1e300, last_telemetry_t_ = -1e300;
+  double last_tick_t_ = -1.0;
+  std::int64_t last_tick_seq_ = -1;
+  CycleSample last_sample_;
+  bool have_sample_ = false;
+  std::int64_t telemetry_dropped_seen_ = 0;
+  // names (configuration)
+  std::vector<std::string> task_names_, task_types_, task_levels_, level_names_, action_names_, joint_names_;
+  std::vector<int> arm_dof_;
+};
+
+}  // namespace uvms::daemon

@@ -1,0 +1,401 @@
+#include "uvms/daemon/lcm_io.hpp"
+
+#include <poll.h>
+#include <sys/eventfd.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <lcm/lcm-cpp.hpp>
+#include <stdexcept>
+#include <uvms_msgs/action_state_t.hpp>
+#include <uvms_msgs/daemon_status_t.hpp>
+#include <uvms_msgs/fault_report_t.hpp>
+#include <uvms_msgs/lockstep_t.hpp>
+#include <uvms_msgs/navigation_t.hpp>
+#include <uvms_msgs/supervisor_command_t.hpp>
+#include <uvms_msgs/task_state_t.hpp>
+#include <uvms_msgs/vehicle_state_t.hpp>
+
+#include "uvms/control/controller.hpp"
+#include "uvms/daemon/core.hpp"
+
+namespace uvms::daemon {
+namespace {
+
+bool finiteArr(const double* v, int n) {
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
+bool unitQuaternion(const double* q) {
+  const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  return std::isfinite(n) && std::fabs(n - 1.0) < 1e-3;
+}
+
+void setPose(uvms_msgs::pose_t& p, const double* pos, const double* q) {
+  for (int i = 0; i < 3; ++i) p.position[i] = pos[i];
+  for (int i = 0; i < 4; ++i) p.orientation[i] = q[i];
+}
+
+struct RawHandler {
+  LcmIo* io;
+  void handle(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    io->handleRaw(channel, rbuf->data, rbuf->data_size);
+  }
+};
+
+std::int64_t toUtime(double t) {
+  return std::int64_t(std::llround(t * 1e6));
+}
+
+}  // namespace
+
+LcmIo::LcmIo(const DaemonConfig& config, Handoff& handoff, Clock& clock, LockstepClock* lockstep,
+             const control::Controller& controller, const LoopInfo& loop)
+    : cfg_(config), io_(handoff), clock_(clock), lockstep_(lockstep), controller_(controller), loop_(loop) {
+  lcm_ = std::make_unique<lcm::LCM>(cfg_.lcm.url);
+  if (!lcm_->good())
+    throw std::runtime_error(cfg_.source + ": lcm.url: cannot open LCM provider '" + cfg_.lcm.url + "'");
+  wake_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (wake_fd_ < 0) throw std::runtime_error("uvmsd: eventfd failed");
+  auto* h = new RawHandler{this};  // lives as long as the LCM object (freed in the destructor)
+  const LcmChannels& ch = cfg_.lcm.channels;
+  lcm_->subscribe(ch.supervisor, &RawHandler::handle, h);
+  lcm_->subscribe(ch.navigation, &RawHandler::handle, h);
+  if (lockstep_) lcm_->subscribe(ch.clock, &RawHandler::handle, h);
+  handler_ = h;
+  for (int i = 0; i < controller_.numTasks(); ++i) {
+    task_names_.push_back(controller_.task(i).name());
+    task_types_.push_back(controller_.task(i).type());
+    const int l = controller_.taskLevel(i);
+    task_levels_.push_back(l >= 0 ? controller_.levelName(l) : std::string());
+  }
+  for (int k = 0; k < controller_.numLevels(); ++k) level_names_.push_back(controller_.levelName(k));
+  for (int a = 0; a < controller_.numActions(); ++a) action_names_.push_back(controller_.actionName(a));
+  for (const auto& arm : controller_.model().arms()) arm_dof_.push_back(arm.joints);
+}
+
+LcmIo::~LcmIo() {
+  stop();
+  if (wake_fd_ >= 0) close(wake_fd_);
+  lcm_.reset();
+  delete static_cast<RawHandler*>(handler_);
+}
+
+void LcmIo::start() {
+  if (running_.exchange(true)) return;
+  thread_ = std::thread([this] { run(); });
+}
+
+void LcmIo::stop() {
+  if (!running_.exchange(false)) return;
+  notify();
+  if (thread_.joinable()) thread_.join();
+  flushOutgoing();
+}
+
+void LcmIo::notify() noexcept {
+  const std::uint64_t one = 1;
+  ssize_t r = ::write(wake_fd_, &one, sizeof(one));
+  (void)r;
+}
+
+void LcmIo::run() {
+  pollfd fds[2];
+  fds[0].fd = lcm_->getFileno();
+  fds[0].events = POLLIN;
+  fds[1].fd = wake_fd_;
+  fds[1].events = POLLIN;
+  while (running_.load()) {
+    fds[0].revents = fds[1].revents = 0;
+    const int n = ::poll(fds, 2, 50);
+    if (n > 0 && (fds[0].revents & POLLIN)) lcm_->handleTimeout(0);
+    if (n > 0 && (fds[1].revents & POLLIN)) {
+      std::uint64_t v;
+      ssize_t r = ::read(wake_fd_, &v, sizeof(v));
+      (void)r;
+    }
+    flushOutgoing();
+  }
+}
+
+void LcmIo::reject(const std::string& channel, const char* why) {
+  counters_.rejected.fetch_add(1);
+  uvms_msgs::fault_report_t f;
+  f.utime = toUtime(clock_.now());
+  f.agent_id = std::int16_t(cfg_.agent_id);
+  f.seq = fault_seq_++;
+  f.t = clock_.now();
+  f.code = uvms_msgs::fault_report_t::MESSAGE_REJECTED;
+  f.node_id = 0;
+  f.detail = std::int32_t(counters_.rejected.load());
+  f.active = false;
+  f.text = "rejected message on " + channel + ": " + why;
+  lcm_->publish(cfg_.lcm.channels.faults, &f);
+}
+
+void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) {
+  counters_.received.fetch_add(1);
+  const LcmChannels& ch = cfg_.lcm.channels;
+  const int len = size > std::size_t(1 << 30) ? -1 : int(size);
+  if (channel == ch.navigation) {
+    uvms_msgs::navigation_t m;
+    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode navigation_t");
+    if (m.agent_id != cfg_.agent_id) return reject(channel, "navigation for another agent");
+    if (!m.valid) return reject(channel, "navigation flagged invalid by its source");
+    if (!finiteArr(m.pose.position, 3) || !finiteArr(m.pose.orientation, 4) || !finiteArr(m.velocity, 6))
+      return reject(channel, "non-finite navigation");
+    if (!unitQuaternion(m.pose.orientation))
+      return reject(channel, "navigation orientation is not a unit quaternion");
+    const CoreConfig& k = cfg_.core;
+    const double pn =
+        std::sqrt(m.pose.position[0] * m.pose.position[0] + m.pose.position[1] * m.pose.position[1] +
+                  m.pose.position[2] * m.pose.position[2]);
+    const double vn = std::sqrt(m.velocity[0] * m.velocity[0] + m.velocity[1] * m.velocity[1] +
+                                m.velocity[2] * m.velocity[2]);
+    const double wn = std::sqrt(m.velocity[3] * m.velocity[3] + m.velocity[4] * m.velocity[4] +
+                                m.velocity[5] * m.velocity[5]);
+    if (pn > k.max_position || vn > k.max_linear_speed || wn > k.max_angular_speed)
+      return reject(channel, "navigation out of range");
+    NavSample s;
+    s.t_rx = clock_.now();
+    s.seq = m.seq;
+    for (int i = 0; i < 3; ++i) s.position[i] = m.pose.position[i];
+    for (int i = 0; i < 4; ++i) s.orientation[i] = m.pose.orientation[i];
+    for (int i = 0; i < 6; ++i) s.velocity[i] = m.velocity[i];
+    if (!io_.navigation.push(s)) counters_.rejected.fetch_add(1);
+    return;
+  }
+  if (channel == ch.supervisor) {
+    uvms_msgs::supervisor_command_t m;
+    if (len < 0 || m.decode(data, 0, len) != len)
+      return reject(channel, "cannot decode supervisor_command_t");
+    if (m.agent_id != cfg_.agent_id && m.agent_id != -1) return reject(channel, "command for another agent");
+    if (m.command < uvms_msgs::supervisor_command_t::NONE ||
+        m.command > uvms_msgs::supervisor_command_t::SHUTDOWN)
+      return reject(channel, "unknown command");
+    if (m.has_goal && (!finiteArr(m.goal.position, 3) || !unitQuaternion(m.goal.orientation)))
+      return reject(channel, "invalid goal");
+    SupervisorSample s;
+    s.t_rx = clock_.now();
+    s.seq = m.seq;
+    s.command = m.command;
+    s.has_goal = m.has_goal;
+    for (int i = 0; i < 3; ++i) s.goal_position[i] = m.goal.position[i];
+    for (int i = 0; i < 4; ++i) s.goal_orientation[i] = m.goal.orientation[i];
+    if (!io_.supervisor.push(s)) counters_.rejected.fetch_add(1);
+    return;
+  }
+  if (lockstep_ && channel == ch.clock) {
+    uvms_msgs::lockstep_t m;
+    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode lockstep_t");
+    if (!std::isfinite(m.t) || m.t < last_tick_t_ || m.seq <= last_tick_seq_)
+      return reject(channel, "lockstep tick out of order");
+    LockstepAck tick;
+    tick.seq = m.seq;
+    tick.t = m.t;
+    if (!ticks_.push(tick)) return reject(channel, "too many lockstep ticks pending");
+    last_tick_t_ = m.t;
+    last_tick_seq_ = m.seq;
+    counters_.ticks.fetch_add(1);
+    lockstep_->advanceTo(m.t);
+    return;
+  }
+}
+
+void LcmIo::flushOutgoing() {
+  LockstepAck a;
+  while (io_.acks.pop(a)) {
+    uvms_msgs::lockstep_t m;
+    m.seq = a.seq;
+    m.agent_id = std::int16_t(cfg_.agent_id);
+    m.t = a.t;
+    m.utime = toUtime(a.t);
+    m.cycles = a.cycles;
+    lcm_->publish(cfg_.lcm.channels.clock_ack, &m);
+  }
+  FaultEvent e;
+  while (io_.faults.pop(e)) publishFault(e);
+  CycleSample* s = &last_sample_;
+  bool any = false;
+  while (io_.cycles.pop(*s)) {
+    any = true;
+    have_sample_ = true;
+    const double tel_period = cfg_.lcm.telemetry_rate_hz > 0.0 ? 1.0 / cfg_.lcm.telemetry_rate_hz : 0.0;
+    if (s->t - last_telemetry_t_ >= tel_period - 1e-9) {
+      publishCycle(*s);
+      last_telemetry_t_ = s->t;
+    }
+    if (s->t - last_status_t_ >= 1.0 / cfg_.lcm.status_rate_hz - 1e-9) {
+      publishStatus(*s);
+      last_status_t_ = s->t;
+    }
+  }
+  (void)any;
+}
+
+void LcmIo::publishFault(const FaultEvent& e) {
+  using F = uvms_msgs::fault_report_t;
+  F f;
+  f.utime = toUtime(e.t);
+  f.agent_id = std::int16_t(cfg_.agent_id);
+  f.seq = fault_seq_++;
+  f.t = e.t;
+  f.code = e.code;
+  f.node_id = e.node_id;
+  f.detail = e.detail;
+  f.active = e.active;
+  char buf[160];
+  const char* what = "fault";
+  switch (e.code) {
+    case F::HEARTBEAT_LOST:
+      what = "heartbeat lost";
+      break;
+    case F::EMCY:
+      what = "EMCY";
+      break;
+    case F::DRIVE_FAULT:
+      what = "drive fault";
+      break;
+    case F::NAV_STALE:
+      what = "navigation stale";
+      break;
+    case F::SUPERVISOR_SILENT:
+      what = "supervisor silent";
+      break;
+    case F::FEEDBACK_INVALID:
+      what = "invalid joint feedback";
+      break;
+    case F::CONTROLLER_ERROR:
+      what = "controller error";
+      break;
+    case F::BUS_ERROR:
+      what = "CAN bus errors (total)";
+      break;
+    case F::DEADLINE_MISS:
+      what = "deadline misses (total)";
+      break;
+    default:
+      break;
+  }
+  std::snprintf(
+      buf, sizeof(buf), "%s%s node %d detail %d", what,
+      (e.code == F::BUS_ERROR || e.code == F::DEADLINE_MISS) ? "" : (e.active ? " raised:" : " cleared:"),
+      int(e.node_id), int(e.detail));
+  f.text = buf;
+  lcm_->publish(cfg_.lcm.channels.faults, &f);
+  counters_.published.fetch_add(1);
+}
+
+void LcmIo::publishCycle(const CycleSample& s) {
+  uvms_msgs::vehicle_state_t v;
+  v.utime = toUtime(s.t);
+  v.agent_id = std::int16_t(cfg_.agent_id);
+  v.seq = state_seq_++;
+  v.t = s.t;
+  v.n_arms = std::int16_t(arm_dof_.size());
+  v.arm_dof.assign(arm_dof_.begin(), arm_dof_.end());
+  v.n_q = std::int16_t(s.nq);
+  v.q.assign(s.q, s.q + s.nq);
+  v.qdot.assign(s.qdot_cmd, s.qdot_cmd + s.nq);
+  setPose(v.vehicle_pose, s.vehicle_position, s.vehicle_orientation);
+  for (int i = 0; i < 6; ++i) v.vehicle_velocity[i] = s.vehicle_velocity_cmd[i];
+  setPose(v.tool_pose, s.tool_position, s.tool_orientation);
+  for (int i = 0; i < 6; ++i) v.tool_twist[i] = 0.0;
+  v.n_tool_estimates = 0;
+  for (int i = 0; i < 3; ++i) {
+    v.goal_position_error[i] = s.goal_position_error[i];
+    v.goal_orientation_error[i] = s.goal_orientation_error[i];
+  }
+  v.status = s.controller_status;
+  lcm_->publish(cfg_.lcm.channels.state, &v);
+  if (cfg_.lcm.publish_tasks) {
+    uvms_msgs::task_state_t ts;
+    ts.utime = v.utime;
+    ts.agent_id = v.agent_id;
+    ts.seq = v.seq;
+    ts.t = s.t;
+    ts.n_tasks = std::int16_t(s.n_tasks);
+    ts.tasks.resize(std::size_t(s.n_tasks));
+    int r = 0;
+    for (int i = 0; i < s.n_tasks; ++i) {
+      uvms_msgs::task_entry_t& e = ts.tasks[std::size_t(i)];
+      e.name = task_names_[std::size_t(i)];
+      e.type = task_types_[std::size_t(i)];
+      e.level = task_levels_[std::size_t(i)];
+      e.rows = std::int16_t(s.task_rows[i]);
+      e.level_activation = s.task_level_activation[i];
+      e.activation.assign(s.activation + r, s.activation + r + s.task_rows[i]);
+      e.reference.assign(s.reference + r, s.reference + r + s.task_rows[i]);
+      e.error.assign(s.error + r, s.error + r + s.task_rows[i]);
+      e.value.assign(s.value + r, s.value + r + s.task_rows[i]);
+      r += s.task_rows[i];
+    }
+    lcm_->publish(cfg_.lcm.channels.tasks, &ts);
+    uvms_msgs::action_state_t as;
+    as.utime = v.utime;
+    as.agent_id = v.agent_id;
+    as.seq = v.seq;
+    as.t = s.t;
+    as.action = (s.action >= 0 && std::size_t(s.action) < action_names_.size())
+                    ? action_names_[std::size_t(s.action)]
+                    : "";
+    as.action_index = s.action;
+    as.previous_action = "";
+    as.switch_time = s.switch_time;
+    as.transition_duration = controller_.transitionTime();
+    as.transition_enabled = true;
+    as.in_transition = s.in_transition;
+    as.n_levels = std::int16_t(s.n_levels);
+    as.level_names = level_names_;
+    as.level_activation.assign(s.level_activation, s.level_activation + s.n_levels);
+    lcm_->publish(cfg_.lcm.channels.action, &as);
+  }
+  counters_.published.fetch_add(1);
+}
+
+void LcmIo::publishStatus(const CycleSample& s) {
+  uvms_msgs::daemon_status_t m;
+  m.utime = toUtime(s.t);
+  m.agent_id = std::int16_t(cfg_.agent_id);
+  m.seq = status_seq_++;
+  m.t = s.t;
+  m.mode = s.mode;
+  m.mode_name = toString(Mode(s.mode));
+  m.active_faults = s.active_faults;
+  m.hold_reason = toString(HoldReason(s.hold_reason));
+  m.rate_hz = loop_.rate_hz;
+  m.lockstep = loop_.lockstep;
+  m.realtime_sched = loop_.realtime_sched;
+  m.memory_locked = loop_.memory_locked;
+  m.cycles = s.cycles;
+  m.deadline_misses = s.deadline_misses;
+  m.skipped_cycles = s.skipped;
+  m.cycle_time_last_s = s.cycle_time_last;
+  m.cycle_time_mean_s = s.cycle_time_mean;
+  m.cycle_time_max_s = s.cycle_time_max;
+  m.wakeup_latency_p50_s = s.wakeup_p50;
+  m.wakeup_latency_p99_s = s.wakeup_p99;
+  m.wakeup_latency_max_s = s.wakeup_max;
+  m.navigation_age_s = s.navigation_age;
+  m.supervisor_age_s = s.supervisor_age;
+  m.lcm_received = counters_.received.load();
+  m.lcm_rejected = counters_.rejected.load();
+  m.telemetry_dropped = telemetry_dropped_seen_;
+  m.can_tx_frames = std::int64_t(s.bus.tx_frames);
+  m.can_rx_frames = std::int64_t(s.bus.rx_frames);
+  m.can_tx_dropped = std::int64_t(s.bus.tx_dropped);
+  m.can_rx_overruns = std::int64_t(s.bus.rx_overruns);
+  m.can_error_frames = std::int64_t(s.bus.error_frames);
+  m.can_rx_malformed = std::int64_t(s.bus.rx_malformed);
+  m.controller_status = s.controller_status;
+  m.action = (s.action >= 0 && std::size_t(s.action) < action_names_.size())
+                 ? action_names_[std::size_t(s.action)]
+                 : "";
+  lcm_->publish(cfg_.lcm.channels.status, &m);
+  counters_.published.fetch_add(1);
+}
+
+}  // namespace uvms::daemon
