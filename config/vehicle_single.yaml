@@ -11,7 +11,7 @@ arms:
     mount:   # below the front of the lower hull, base z axis down (arm hangs below the vehicle)
       xyz: [0.6, 0.0, 0.5]
       rpy: [0.0, 0.0, 0.0]
-    tool:    # grasped-object frame: 0.20 m along the approach axis, aligned with <v> at q0
+    tool:    # object frame: 0.20 m along the approach axis, aligned with <v> at q0
       xyz: [0.0, 0.0, 0.2]
       rpy: [0.0, -0.9000000000000001, 0.0]
     q0: [0.0, 0.9, 0.0, -1.2, 0.0, -1.2, 0.0]

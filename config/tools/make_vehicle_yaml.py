@@ -35,9 +35,9 @@ def rz(a):
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def tf(R=np.eye(3), p=(0, 0, 0)):
+def tf(R=None, p=(0, 0, 0)):
     T = np.eye(4)
-    T[:3, :3] = R
+    T[:3, :3] = np.eye(3) if R is None else R
     T[:3, 3] = p
     return T
 
@@ -72,8 +72,12 @@ HULL_R, HULL_L = 0.11, 1.4  # [m] equivalent radius and length of each of the th
 
 
 def lumped(n_arms, arm_mounts):
-    parts = [(70.0, (0.0, 0.0, 0.30)), (15.0, (0.0, 0.30, -0.30)), (15.0, (0.0, -0.30, -0.30)),
-             (40.0, (0.0, 0.0, 0.0))]
+    parts = [
+        (70.0, (0.0, 0.0, 0.30)),
+        (15.0, (0.0, 0.30, -0.30)),
+        (15.0, (0.0, -0.30, -0.30)),
+        (40.0, (0.0, 0.0, 0.0)),
+    ]
     for m in arm_mounts:  # 30 kg arm, centre of mass half-way along the nominal posture
         parts.append((30.0, (m[0] + 0.30, m[1], m[2] + 0.35)))
     mass = sum(p[0] for p in parts)
@@ -84,8 +88,9 @@ def lumped(n_arms, arm_mounts):
         inertia += m * (r @ r * np.eye(3) - np.outer(r, r))
     # hull self-inertia (solid cylinders along x) for the three hulls
     for m in (70.0, 15.0, 15.0):
-        inertia += np.diag([0.5 * m * HULL_R**2, m * (3 * HULL_R**2 + HULL_L**2) / 12,
-                            m * (3 * HULL_R**2 + HULL_L**2) / 12])
+        inertia += np.diag(
+            [0.5 * m * HULL_R**2, m * (3 * HULL_R**2 + HULL_L**2) / 12, m * (3 * HULL_R**2 + HULL_L**2) / 12]
+        )
     return mass, cog, 0.5 * (inertia + inertia.T)
 
 
@@ -120,15 +125,23 @@ def thrusters():
     speeds = np.linspace(-wmax, wmax, 9)
     thrust = [(fwd if w >= 0 else rev) * (w / wmax) * abs(w / wmax) for w in speeds]
     c = math.sqrt(0.5)
-    layout = [("h_front_left", (0.55, -0.35, 0.0), (c, c, 0.0)), ("h_front_right", (0.55, 0.35, 0.0), (c, -c, 0.0)),
-              ("h_rear_left", (-0.55, -0.35, 0.0), (c, -c, 0.0)), ("h_rear_right", (-0.55, 0.35, 0.0), (c, c, 0.0)),
-              ("v_front_left", (0.45, -0.45, -0.1), (0, 0, 1.0)), ("v_front_right", (0.45, 0.45, -0.1), (0, 0, 1.0)),
-              ("v_rear_left", (-0.45, -0.45, -0.1), (0, 0, 1.0)), ("v_rear_right", (-0.45, 0.45, -0.1), (0, 0, 1.0))]
+    layout = [
+        ("h_front_left", (0.55, -0.35, 0.0), (c, c, 0.0)),
+        ("h_front_right", (0.55, 0.35, 0.0), (c, -c, 0.0)),
+        ("h_rear_left", (-0.55, -0.35, 0.0), (c, -c, 0.0)),
+        ("h_rear_right", (-0.55, 0.35, 0.0), (c, c, 0.0)),
+        ("v_front_left", (0.45, -0.45, -0.1), (0, 0, 1.0)),
+        ("v_front_right", (0.45, 0.45, -0.1), (0, 0, 1.0)),
+        ("v_rear_left", (-0.45, -0.45, -0.1), (0, 0, 1.0)),
+        ("v_rear_right", (-0.45, 0.45, -0.1), (0, 0, 1.0)),
+    ]
     out = ""
     for name, p, d in layout:
-        out += (f"  - name: {name}\n    position: {fmt(p)}\n    direction: {fmt(d)}\n"
-                f"    max_thrust_forward: {fwd:.6g}\n    max_thrust_reverse: {rev:.6g}\n    time_constant: 0.1\n"
-                f"    curve:\n      speed: {fmt(speeds)}\n      thrust: {fmt([round(t, 6) for t in thrust])}\n")
+        out += (
+            f"  - name: {name}\n    position: {fmt(p)}\n    direction: {fmt(d)}\n"
+            f"    max_thrust_forward: {fwd:.6g}\n    max_thrust_reverse: {rev:.6g}\n    time_constant: 0.1\n"
+            f"    curve:\n      speed: {fmt(speeds)}\n      thrust: {fmt([round(t, 6) for t in thrust])}\n"
+        )
     return out
 
 
@@ -179,11 +192,16 @@ def single():
     s += "name: girona500_iauv_single\n"
     s += "arms:\n  - name: a\n    urdf: arm7.urdf\n    base_link: arm_base\n    tip_link: arm_flange\n"
     s += "    mount:   # below the front of the lower hull, base z axis down (arm hangs below the vehicle)\n"
-    s += pose(vTb, "      ") + "    tool:    # grasped-object frame: 0.20 m along the approach axis, aligned with <v> at q0\n"
+    s += (
+        pose(vTb, "      ")
+        + "    tool:    # object frame: 0.20 m along the approach axis, aligned with <v> at q0\n"
+    )
     s += pose(eTt, "      ") + f"    q0: {fmt(Q0)}\n"
     s += CAMERAS
-    s += ("start:     # object (tool frame) at the world origin, world-aligned, vehicle level heading North\n"
-          f"  position: {fmt(start)}\n  rpy: [0.0, 0.0, 0.0]\n")
+    s += (
+        "start:     # object (tool frame) at the world origin, world-aligned, vehicle level heading North\n"
+        f"  position: {fmt(start)}\n  rpy: [0.0, 0.0, 0.0]\n"
+    )
     s += dynamics([(MOUNT_X, 0.0, MOUNT_Z)]) + "thrusters:\n" + thrusters()
     (HERE / "vehicle_single.yaml").write_text(s)
 
@@ -198,13 +216,19 @@ def dual():
     s += "name: girona500_iauv_dual\narms:\n"
     for name, m, T in zip(("a", "b"), mounts, vTe):
         eTo = np.linalg.inv(T) @ vTo
-        s += (f"  - name: {name}\n    urdf: arm7.urdf\n    base_link: arm_base\n    tip_link: arm_flange\n"
-              f"    mount:\n" + pose(tf(p=m), "      ") +
-              "    tool:    # object (bar centre) frame seen from this arm's flange\n" + pose(eTo, "      ") +
-              f"    q0: {fmt(Q0)}\n")
+        s += (
+            f"  - name: {name}\n    urdf: arm7.urdf\n    base_link: arm_base\n    tip_link: arm_flange\n"
+            f"    mount:\n"
+            + pose(tf(p=m), "      ")
+            + "    tool:    # object (bar centre) frame seen from this arm's flange\n"
+            + pose(eTo, "      ")
+            + f"    q0: {fmt(Q0)}\n"
+        )
     s += CAMERAS
-    s += ("start:     # object (bar centre) at the world origin, world-aligned, vehicle level heading North\n"
-          f"  position: {fmt(-vTo[:3, 3])}\n  rpy: [0.0, 0.0, 0.0]\n")
+    s += (
+        "start:     # object (bar centre) at the world origin, world-aligned, vehicle level heading North\n"
+        f"  position: {fmt(-vTo[:3, 3])}\n  rpy: [0.0, 0.0, 0.0]\n"
+    )
     s += dynamics(mounts) + "thrusters:\n" + thrusters()
     (HERE / "vehicle_dual.yaml").write_text(s)
 

@@ -4,7 +4,6 @@ import pathlib
 
 import numpy as np
 import pytest
-
 from uvms._core import model as um
 
 CONFIG = pathlib.Path(__file__).resolve().parents[2] / "config"
@@ -58,7 +57,9 @@ def test_jacobian_matches_finite_differences(single):
 
 def test_config_errors_are_value_errors(tmp_path):
     text = (CONFIG / "vehicle_single.yaml").read_text().replace("base_link: arm_base", "base_link: nosuch")
-    with pytest.raises(ValueError, match=r"bad\.yaml: arms\[0\]\.urdf: .*link 'nosuch' \(base link\) does not exist"):
+    with pytest.raises(
+        ValueError, match=r"bad\.yaml: arms\[0\]\.urdf: .*'nosuch' \(base link\) does not exist"
+    ):
         um.UvmsModel.from_yaml_string(text, "bad.yaml", str(CONFIG))
     with pytest.raises(ValueError, match="cannot open"):
         um.UvmsModel.from_yaml(str(tmp_path / "missing.yaml"))
