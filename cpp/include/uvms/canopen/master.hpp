@@ -133,6 +133,8 @@ class Master {
     std::size_t next_sdo = 0;
     int attempts = 0;
     bool checking_type = false;
+    bool type_checked = false;
+    bool reconfigure = false;  // fault reset of a Failed drive: configure again in the next transmit()
     double config_start = 0.0;
     SdoClient sdo;
     cia402::DriveStateMachine sm;
