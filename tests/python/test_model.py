@@ -94,3 +94,16 @@ def test_dual_closed_chain_and_lie():
     np.testing.assert_allclose(um.versor_lemma(R1, R2), [0, 0, 0.5], atol=1e-12)
     np.testing.assert_allclose(um.saturate(np.array([1.0, -4.0]), 2.0), [0.5, -2.0])
     np.testing.assert_allclose(um.Phi(np.ones(3)) @ um.Phi(-np.ones(3)), np.eye(6), atol=1e-15)
+
+
+def test_vehicle_pose_for_tool_pose(single):
+    goal = um.make_transform(np.array([8.0, 5.0, 1.0]), np.array([np.pi / 6, 0.0, 0.0]))
+    wTv = um.vehicle_pose_for_tool_pose(single, single.q0, goal)
+    data = um.UvmsData(single)
+    um.update_kinematics(single, data, um.UvmsState(single, single.q0, wTv))
+    np.testing.assert_allclose(data.arm(0).wTt, goal, atol=1e-12)
+    np.testing.assert_allclose(
+        um.vehicle_pose_for_tool_pose(single, single.q0, np.eye(4)), single.start_pose, atol=1e-12
+    )
+    with pytest.raises(ValueError, match="arm index"):
+        um.vehicle_pose_for_tool_pose(single, single.q0, goal, 3)

@@ -461,4 +461,23 @@ UvmsData::UvmsData(const UvmsModel& model) : state(model) {
   }
 }
 
+Isometry vehiclePoseForToolPose(const UvmsModel& model, const Vector& q, const Isometry& wTt, int arm) {
+  if (arm < 0 || arm >= model.numArms())
+    throw std::invalid_argument("vehiclePoseForToolPose: arm index out of range");
+  if (q.size() != model.nq())
+    throw std::invalid_argument("vehiclePoseForToolPose: q must have " + std::to_string(model.nq()) +
+                                " entries");
+  if (!q.allFinite() || !wTt.matrix().allFinite())
+    throw std::invalid_argument("vehiclePoseForToolPose: non-finite input");
+  UvmsData d(model);
+  d.state.q = q;
+  d.state.wTv = Isometry::Identity();
+  if (updateKinematics(model, d) != Status::Ok)
+    throw std::invalid_argument("vehiclePoseForToolPose: bad state");
+  const Isometry vTt = d.arm[static_cast<std::size_t>(arm)].wTt;  // wTv = I: this is vTt
+  Isometry wTv = wTt * vTt.inverse();
+  wTv.linear() = orthonormalize(wTv.linear());
+  return wTv;
+}
+
 }  // namespace uvms

@@ -325,6 +325,25 @@ TEST(ShippedConfig, SingleVehicleStart) {
   EXPECT_EQ(m.thrusters().size(), 8u);
 }
 
+TEST(ShippedConfig, VehiclePoseForToolPose) {
+  const UvmsModel m = UvmsModel::fromYamlFile(kSingle);
+  // the shipped start is exactly the pose that puts the object at the world origin
+  const Isometry wTv = vehiclePoseForToolPose(m, m.q0(), Isometry::Identity());
+  EXPECT_LE((wTv.matrix() - m.startPose().matrix()).norm(), 1e-12);
+  std::mt19937 g(51);
+  UvmsData d(m);
+  for (int t = 0; t < 10; ++t) {
+    const UvmsState s = randomState(m, g);
+    const Isometry goal = makeTransform(Vector3(8, 5, 1), Vector3(0.5236, 0, 0.1 * t));
+    UvmsState placed = s;
+    placed.wTv = vehiclePoseForToolPose(m, s.q, goal);
+    ASSERT_EQ(updateKinematics(m, placed, d), Status::Ok);
+    EXPECT_LE((d.arm[0].wTt.matrix() - goal.matrix()).norm(), 1e-12);
+  }
+  EXPECT_THROW(vehiclePoseForToolPose(m, Vector::Zero(3), Isometry::Identity()), std::invalid_argument);
+  EXPECT_THROW(vehiclePoseForToolPose(m, m.q0(), Isometry::Identity(), 1), std::invalid_argument);
+}
+
 TEST(ShippedConfig, DualArmHoldsOneMetreBar) {
   const UvmsModel m = UvmsModel::fromYamlFile(kDual);
   ASSERT_EQ(m.numArms(), 2);

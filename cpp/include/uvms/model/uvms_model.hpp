@@ -161,6 +161,11 @@ Status vehiclePointJacobian(const UvmsModel& model, const UvmsData& data, const 
 // Closed-chain error of the grasped object (two arms): [p_t(a) - p_t(b); rho(R_t(b), R_t(a))] on <w>.
 Vector6 closedChainError(const UvmsData& data) noexcept;
 
+// Vehicle pose that puts arm `arm`'s tool frame at wTt with the arm joints at q (nq, all arms):
+// wTv = wTt (vTb bTe(q) eTt)^-1. Configuration-time helper (start poses, placing a second vehicle on a
+// shared object); allocates. Throws std::invalid_argument on a bad size, index or non-finite input.
+Isometry vehiclePoseForToolPose(const UvmsModel& model, const Vector& q, const Isometry& wTt, int arm = 0);
+
 // Kinematic step of section 4: q += qdot dt; p += wRv nu dt; wRv <- orthonormalise(wRv exp([omega]x dt)).
 // Non-finite or wrongly sized ydot, or dt < 0 -> state unchanged and an error status.
 Status integrate(const UvmsModel& model, UvmsState& state, ConstVectorRef ydot, double dt) noexcept;
