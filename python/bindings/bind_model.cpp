@@ -20,52 +20,48 @@ namespace {
 
 using Matrix4 = Eigen::Matrix4d;
 
-Matrix4 toMatrix(const Isometry &T) { return T.matrix(); }
+Matrix4 toMatrix(const Isometry& T) {
+  return T.matrix();
+}
 
-Isometry toIsometry(const Matrix4 &M, const char *what) {
-  if (!M.allFinite())
-    throw py::value_error(std::string(what) + ": non-finite transform");
+Isometry toIsometry(const Matrix4& M, const char* what) {
+  if (!M.allFinite()) throw py::value_error(std::string(what) + ": non-finite transform");
   if (!(M.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).isZero(1e-12))
-    throw py::value_error(
-        std::string(what) +
-        ": last row of a homogeneous transform must be [0, 0, 0, 1]");
+    throw py::value_error(std::string(what) + ": last row of a homogeneous transform must be [0, 0, 0, 1]");
   const Matrix3 R = M.topLeftCorner<3, 3>();
-  if (!(R * R.transpose()).isApprox(Matrix3::Identity(), 1e-9) ||
-      R.determinant() < 0.0)
-    throw py::value_error(std::string(what) +
-                          ": rotation block is not a rotation matrix");
+  if (!(R * R.transpose()).isApprox(Matrix3::Identity(), 1e-9) || R.determinant() < 0.0)
+    throw py::value_error(std::string(what) + ": rotation block is not a rotation matrix");
   Isometry T = Isometry::Identity();
   T.linear() = R;
   T.translation() = M.topRightCorner<3, 1>();
   return T;
 }
 
-void checkStatus(Status s, const char *what) {
-  if (s != Status::Ok)
-    throw py::value_error(std::string(what) + ": " + toString(s));
+void checkStatus(Status s, const char* what) {
+  if (s != Status::Ok) throw py::value_error(std::string(what) + ": " + toString(s));
 }
 
-template <typename F> auto translateConfigErrors(F &&f) -> decltype(f()) {
+template <typename F>
+auto translateConfigErrors(F&& f) -> decltype(f()) {
   try {
     return f();
-  } catch (const std::invalid_argument &e) {
+  } catch (const std::invalid_argument& e) {
     throw py::value_error(e.what());
-  } catch (const std::runtime_error &e) {
+  } catch (const std::runtime_error& e) {
     throw py::value_error(e.what());
   }
 }
 
-} // namespace
+}  // namespace
 
-void bindModelKinematics(py::module_ &m) {
+void bindModelKinematics(py::module_& m) {
   // ---- lie operators (algorithm.md 1.4)
   m.def("skew", &skew, py::arg("r"));
   m.def("R6", &R6, py::arg("R"));
   m.def("Phi", &Phi, py::arg("r"), "Twist transfer [I -[r]x; 0 I]");
   m.def("versor_lemma", &versorLemma, py::arg("R1"), py::arg("R2"),
         "Rotation vector rho with R2 = exp([rho]x) R1 (handles theta = pi)");
-  m.def("reduced_versor_lemma", &reducedVersorLemma, py::arg("a"),
-        py::arg("b"));
+  m.def("reduced_versor_lemma", &reducedVersorLemma, py::arg("a"), py::arg("b"));
   m.def("exp_so3", &expSO3, py::arg("w"));
   m.def("log_so3", &logSO3, py::arg("R"));
   m.def(
@@ -74,29 +70,23 @@ void bindModelKinematics(py::module_ &m) {
         saturate(x, s);
         return x;
       },
-      py::arg("x"), py::arg("s"),
-      "Direction-preserving saturation Sat(x, s) (returns a copy)");
-  m.def("rpy_to_rotation", &rpyToRotation, py::arg("roll"), py::arg("pitch"),
-        py::arg("yaw"));
+      py::arg("x"), py::arg("s"), "Direction-preserving saturation Sat(x, s) (returns a copy)");
+  m.def("rpy_to_rotation", &rpyToRotation, py::arg("roll"), py::arg("pitch"), py::arg("yaw"));
   m.def("rotation_to_rpy", &rotationToRpy, py::arg("R"));
   m.def(
       "make_transform",
-      [](const Vector3 &xyz, const Vector3 &rpy) {
-        return toMatrix(makeTransform(xyz, rpy));
-      },
-      py::arg("xyz"), py::arg("rpy"),
-      "4x4 transform from xyz and roll-pitch-yaw (URDF convention)");
+      [](const Vector3& xyz, const Vector3& rpy) { return toMatrix(makeTransform(xyz, rpy)); },
+      py::arg("xyz"), py::arg("rpy"), "4x4 transform from xyz and roll-pitch-yaw (URDF convention)");
   m.def(
       "cartesian_error",
-      [](const Matrix4 &a, const Matrix4 &b) {
+      [](const Matrix4& a, const Matrix4& b) {
         return cartesianError(toIsometry(a, "a"), toIsometry(b, "b"));
       },
       py::arg("a"), py::arg("b"), "[b.p - a.p; versor_lemma(a.R, b.R)]");
 
   // ---- URDF chain
   py::class_<ArmChain>(m, "ArmChain")
-      .def_property_readonly("joint_names",
-                             [](const ArmChain &c) { return c.joint_names; })
+      .def_property_readonly("joint_names", [](const ArmChain& c) { return c.joint_names; })
       .def_readonly("q_min", &ArmChain::q_min)
       .def_readonly("q_max", &ArmChain::q_max)
       .def_readonly("qdot_max", &ArmChain::qdot_max)
@@ -105,13 +95,10 @@ void bindModelKinematics(py::module_ &m) {
       .def_property_readonly("joints", &ArmChain::joints);
   m.def(
       "load_urdf_chain",
-      [](const std::string &file, const std::string &base,
-         const std::string &tip) {
-        return translateConfigErrors(
-            [&] { return loadUrdfChain(file, base, tip); });
+      [](const std::string& file, const std::string& base, const std::string& tip) {
+        return translateConfigErrors([&] { return loadUrdfChain(file, base, tip); });
       },
-      py::arg("urdf_file"), py::arg("base_link"), py::arg("tip_link"),
-      "Raises ValueError on URDF problems");
+      py::arg("urdf_file"), py::arg("base_link"), py::arg("tip_link"), "Raises ValueError on URDF problems");
 
   // ---- model
   py::class_<ArmModel>(m, "ArmModel")
@@ -126,15 +113,12 @@ void bindModelKinematics(py::module_ &m) {
       .def_readonly("q_max", &ArmModel::q_max)
       .def_readonly("qdot_max", &ArmModel::qdot_max)
       .def_readonly("q0", &ArmModel::q0)
-      .def_property_readonly("vTb",
-                             [](const ArmModel &a) { return toMatrix(a.vTb); })
-      .def_property_readonly("eTt",
-                             [](const ArmModel &a) { return toMatrix(a.eTt); });
+      .def_property_readonly("vTb", [](const ArmModel& a) { return toMatrix(a.vTb); })
+      .def_property_readonly("eTt", [](const ArmModel& a) { return toMatrix(a.eTt); });
   py::class_<CameraModel>(m, "CameraModel")
       .def_readonly("name", &CameraModel::name)
       .def_readonly("half_fov", &CameraModel::half_fov)
-      .def_property_readonly(
-          "vTc", [](const CameraModel &c) { return toMatrix(c.vTc); });
+      .def_property_readonly("vTc", [](const CameraModel& c) { return toMatrix(c.vTc); });
   py::class_<VehicleDynamics>(m, "VehicleDynamics")
       .def_readonly("mass", &VehicleDynamics::mass)
       .def_readonly("inertia", &VehicleDynamics::inertia)
@@ -156,28 +140,21 @@ void bindModelKinematics(py::module_ &m) {
       .def_readonly("curve_thrust", &ThrusterModel::curve_thrust)
       .def_readonly("time_constant", &ThrusterModel::time_constant);
 
-  py::class_<UvmsModel>(
-      m, "UvmsModel",
-      "Immutable UVMS kinematic model loaded from a vehicle YAML")
+  py::class_<UvmsModel>(m, "UvmsModel", "Immutable UVMS kinematic model loaded from a vehicle YAML")
       .def_static(
           "from_yaml",
-          [](const std::string &path) {
-            return translateConfigErrors(
-                [&] { return UvmsModel::fromYamlFile(path); });
+          [](const std::string& path) {
+            return translateConfigErrors([&] { return UvmsModel::fromYamlFile(path); });
           },
           py::arg("path"),
           "Load and validate a vehicle YAML; ValueError naming file, key and "
           "problem")
       .def_static(
           "from_yaml_string",
-          [](const std::string &text, const std::string &source,
-             const std::string &base_dir) {
-            return translateConfigErrors([&] {
-              return UvmsModel::fromYamlString(text, source, base_dir);
-            });
+          [](const std::string& text, const std::string& source, const std::string& base_dir) {
+            return translateConfigErrors([&] { return UvmsModel::fromYamlString(text, source, base_dir); });
           },
-          py::arg("text"), py::arg("source") = "<string>",
-          py::arg("base_dir") = ".")
+          py::arg("text"), py::arg("source") = "<string>", py::arg("base_dir") = ".")
       .def_property_readonly("name", &UvmsModel::name)
       .def_property_readonly("source", &UvmsModel::source)
       .def_property_readonly("num_arms", &UvmsModel::numArms)
@@ -186,9 +163,8 @@ void bindModelKinematics(py::module_ &m) {
       .def_property_readonly("vehicle_column", &UvmsModel::vehicleColumn)
       .def_property_readonly("arms", &UvmsModel::arms)
       .def("arm",
-           [](const UvmsModel &mo, int i) {
-             if (i < 0 || i >= mo.numArms())
-               throw py::index_error("arm index out of range");
+           [](const UvmsModel& mo, int i) {
+             if (i < 0 || i >= mo.numArms()) throw py::index_error("arm index out of range");
              return mo.arm(i);
            })
       .def("arm_index", &UvmsModel::armIndex)
@@ -198,71 +174,55 @@ void bindModelKinematics(py::module_ &m) {
       .def_property_readonly("q_max", &UvmsModel::qMax)
       .def_property_readonly("qdot_max", &UvmsModel::qdotMax)
       .def_property_readonly("q0", &UvmsModel::q0)
-      .def_property_readonly(
-          "start_pose",
-          [](const UvmsModel &mo) { return toMatrix(mo.startPose()); })
+      .def_property_readonly("start_pose", [](const UvmsModel& mo) { return toMatrix(mo.startPose()); })
       .def_property_readonly("has_dynamics", &UvmsModel::hasDynamics)
       .def_property_readonly("dynamics", &UvmsModel::dynamics)
       .def_property_readonly("thrusters", &UvmsModel::thrusters);
 
-  py::class_<UvmsState>(m, "UvmsState",
-                        "q (all arms, arm a first) and the vehicle pose wTv")
-      .def(py::init<const UvmsModel &>(), py::arg("model"),
-           "q = q0, wTv = start pose")
-      .def(py::init(
-               [](const UvmsModel &mo, const Vector &q, const Matrix4 &wTv) {
-                 if (q.size() != mo.nq())
-                   throw py::value_error("q must have " +
-                                         std::to_string(mo.nq()) + " entries");
-                 UvmsState s(mo);
-                 s.q = q;
-                 s.wTv = toIsometry(wTv, "wTv");
-                 return s;
-               }),
+  py::class_<UvmsState>(m, "UvmsState", "q (all arms, arm a first) and the vehicle pose wTv")
+      .def(py::init<const UvmsModel&>(), py::arg("model"), "q = q0, wTv = start pose")
+      .def(py::init([](const UvmsModel& mo, const Vector& q, const Matrix4& wTv) {
+             if (q.size() != mo.nq())
+               throw py::value_error("q must have " + std::to_string(mo.nq()) + " entries");
+             UvmsState s(mo);
+             s.q = q;
+             s.wTv = toIsometry(wTv, "wTv");
+             return s;
+           }),
            py::arg("model"), py::arg("q"), py::arg("wTv"))
       .def_readwrite("q", &UvmsState::q)
       .def_property(
-          "wTv", [](const UvmsState &s) { return toMatrix(s.wTv); },
-          [](UvmsState &s, const Matrix4 &M) { s.wTv = toIsometry(M, "wTv"); });
+          "wTv", [](const UvmsState& s) { return toMatrix(s.wTv); },
+          [](UvmsState& s, const Matrix4& M) { s.wTv = toIsometry(M, "wTv"); });
 
   py::class_<ArmData>(m, "ArmData")
-      .def_property_readonly("bTe",
-                             [](const ArmData &a) { return toMatrix(a.bTe); })
-      .def_property_readonly("wTb",
-                             [](const ArmData &a) { return toMatrix(a.wTb); })
-      .def_property_readonly("wTe",
-                             [](const ArmData &a) { return toMatrix(a.wTe); })
-      .def_property_readonly("wTt",
-                             [](const ArmData &a) { return toMatrix(a.wTt); })
-      .def_readonly("bJe", &ArmData::bJe,
-                    "6 x n geometric Jacobian of <e> w.r.t. <b> on <b>")
+      .def_property_readonly("bTe", [](const ArmData& a) { return toMatrix(a.bTe); })
+      .def_property_readonly("wTb", [](const ArmData& a) { return toMatrix(a.wTb); })
+      .def_property_readonly("wTe", [](const ArmData& a) { return toMatrix(a.wTe); })
+      .def_property_readonly("wTt", [](const ArmData& a) { return toMatrix(a.wTt); })
+      .def_readonly("bJe", &ArmData::bJe, "6 x n geometric Jacobian of <e> w.r.t. <b> on <b>")
       .def_readonly("J", &ArmData::J, "6 x n arm tool Jacobian on <w>")
       .def_readonly("S", &ArmData::S, "6 x 6 vehicle tool Jacobian on <w>")
       .def_readonly("Jt", &ArmData::Jt, "6 x dof full tool Jacobian");
   py::class_<CameraData>(m, "CameraData")
-      .def_property_readonly(
-          "wTc", [](const CameraData &c) { return toMatrix(c.wTc); })
-      .def_readonly("J", &CameraData::J,
-                    "6 x dof twist Jacobian of the camera frame on <w>");
+      .def_property_readonly("wTc", [](const CameraData& c) { return toMatrix(c.wTc); })
+      .def_readonly("J", &CameraData::J, "6 x dof twist Jacobian of the camera frame on <w>");
 
-  py::class_<UvmsData>(m, "UvmsData",
-                       "Preallocated per-cycle kinematics (poses, Jacobians)")
-      .def(py::init<const UvmsModel &>(), py::arg("model"))
+  py::class_<UvmsData>(m, "UvmsData", "Preallocated per-cycle kinematics (poses, Jacobians)")
+      .def(py::init<const UvmsModel&>(), py::arg("model"))
       .def_readwrite("state", &UvmsData::state)
       .def_readonly("wRv", &UvmsData::wRv)
-      .def_readonly("Jv", &UvmsData::Jv,
-                    "6 x dof twist Jacobian of <v> at its origin on <w>")
+      .def_readonly("Jv", &UvmsData::Jv, "6 x dof twist Jacobian of <v> at its origin on <w>")
       .def(
           "arm",
-          [](const UvmsData &d, int i) -> const ArmData & {
-            if (i < 0 || i >= static_cast<int>(d.arm.size()))
-              throw py::index_error("arm index out of range");
+          [](const UvmsData& d, int i) -> const ArmData& {
+            if (i < 0 || i >= static_cast<int>(d.arm.size())) throw py::index_error("arm index out of range");
             return d.arm[static_cast<std::size_t>(i)];
           },
           py::return_value_policy::reference_internal)
       .def(
           "camera",
-          [](const UvmsData &d, int i) -> const CameraData & {
+          [](const UvmsData& d, int i) -> const CameraData& {
             if (i < 0 || i >= static_cast<int>(d.camera.size()))
               throw py::index_error("camera index out of range");
             return d.camera[static_cast<std::size_t>(i)];
@@ -271,9 +231,8 @@ void bindModelKinematics(py::module_ &m) {
 
   m.def(
       "update_kinematics",
-      [](const UvmsModel &mo, UvmsData &d, const UvmsState *s) {
-        const Status st =
-            s ? updateKinematics(mo, *s, d) : updateKinematics(mo, d);
+      [](const UvmsModel& mo, UvmsData& d, const UvmsState* s) {
+        const Status st = s ? updateKinematics(mo, *s, d) : updateKinematics(mo, d);
         checkStatus(st, "update_kinematics");
       },
       py::arg("model"), py::arg("data"), py::arg("state") = nullptr,
@@ -281,7 +240,7 @@ void bindModelKinematics(py::module_ &m) {
       "non-finite or mis-sized state");
   m.def(
       "integrate",
-      [](const UvmsModel &mo, UvmsState &s, const Vector &ydot, double dt) {
+      [](const UvmsModel& mo, UvmsState& s, const Vector& ydot, double dt) {
         checkStatus(integrate(mo, s, ydot, dt), "integrate");
       },
       py::arg("model"), py::arg("state"), py::arg("ydot"), py::arg("dt"),
@@ -289,20 +248,17 @@ void bindModelKinematics(py::module_ &m) {
       "(state unchanged)");
   m.def(
       "vehicle_point_jacobian",
-      [](const UvmsModel &mo, const UvmsData &d, const Vector3 &r) {
+      [](const UvmsModel& mo, const UvmsData& d, const Vector3& r) {
         Matrix J(3, mo.dof());
-        checkStatus(vehiclePointJacobian(mo, d, r, J),
-                    "vehicle_point_jacobian");
+        checkStatus(vehiclePointJacobian(mo, d, r, J), "vehicle_point_jacobian");
         return J;
       },
       py::arg("model"), py::arg("data"), py::arg("v_r_vc"));
   m.def(
       "vehicle_pose_for_tool_pose",
-      [](const UvmsModel &mo, const Vector &q, const Matrix4 &wTt, int arm) {
-        return translateConfigErrors([&] {
-          return toMatrix(
-              vehiclePoseForToolPose(mo, q, toIsometry(wTt, "wTt"), arm));
-        });
+      [](const UvmsModel& mo, const Vector& q, const Matrix4& wTt, int arm) {
+        return translateConfigErrors(
+            [&] { return toMatrix(vehiclePoseForToolPose(mo, q, toIsometry(wTt, "wTt"), arm)); });
       },
       py::arg("model"), py::arg("q"), py::arg("wTt"), py::arg("arm") = 0,
       "Vehicle pose wTv that puts the arm's tool frame at wTt with the joints "
@@ -311,6 +267,8 @@ void bindModelKinematics(py::module_ &m) {
         "[p_t(a) - p_t(b); rho(R_t(b), R_t(a))] for a two-arm model");
 }
 
-void bindModel(py::module_ &m) { bindModelKinematics(m); }
+void bindModel(py::module_& m) {
+  bindModelKinematics(m);
+}
 
-} // namespace uvms::python
+}  // namespace uvms::python
