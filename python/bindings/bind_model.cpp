@@ -1,6 +1,6 @@
 // Python bindings of the model component (uvms._core.model).
-// Kinematics part (engineer B): bindModelKinematics. Task bindings go in their
-// own function(s) called from bindModel below.
+// Kinematics part (engineer B): bindModelKinematics. Task bindings go in their own function(s)
+// called from bindModel below.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -146,9 +146,7 @@ void bindModelKinematics(py::module_& m) {
           [](const std::string& path) {
             return translateConfigErrors([&] { return UvmsModel::fromYamlFile(path); });
           },
-          py::arg("path"),
-          "Load and validate a vehicle YAML; ValueError naming file, key and "
-          "problem")
+          py::arg("path"), "Load and validate a vehicle YAML; ValueError naming file, key and problem")
       .def_static(
           "from_yaml_string",
           [](const std::string& text, const std::string& source, const std::string& base_dir) {
@@ -236,16 +234,14 @@ void bindModelKinematics(py::module_& m) {
         checkStatus(st, "update_kinematics");
       },
       py::arg("model"), py::arg("data"), py::arg("state") = nullptr,
-      "Update data (from `state` if given, else data.state); ValueError on "
-      "non-finite or mis-sized state");
+      "Update data (from `state` if given, else data.state); ValueError on non-finite or mis-sized state");
   m.def(
       "integrate",
       [](const UvmsModel& mo, UvmsState& s, const Vector& ydot, double dt) {
         checkStatus(integrate(mo, s, ydot, dt), "integrate");
       },
       py::arg("model"), py::arg("state"), py::arg("ydot"), py::arg("dt"),
-      "One kinematic step (algorithm.md 4) in place; ValueError on bad input "
-      "(state unchanged)");
+      "One kinematic step (algorithm.md 4) in place; ValueError on bad input (state unchanged)");
   m.def(
       "vehicle_point_jacobian",
       [](const UvmsModel& mo, const UvmsData& d, const Vector3& r) {
@@ -261,8 +257,7 @@ void bindModelKinematics(py::module_& m) {
             [&] { return toMatrix(vehiclePoseForToolPose(mo, q, toIsometry(wTt, "wTt"), arm)); });
       },
       py::arg("model"), py::arg("q"), py::arg("wTt"), py::arg("arm") = 0,
-      "Vehicle pose wTv that puts the arm's tool frame at wTt with the joints "
-      "at q");
+      "Vehicle pose wTv that puts the arm's tool frame at wTt with the joints at q");
   m.def("closed_chain_error", &closedChainError, py::arg("data"),
         "[p_t(a) - p_t(b); rho(R_t(b), R_t(a))] for a two-arm model");
 }
