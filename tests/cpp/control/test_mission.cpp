@@ -1,8 +1,10 @@
 // Closed-loop kinematic missions through the Controller with the model's integrate() (algorithm.md 4,
 // 5.11, 6; checks 8, 14, 15 of section 10).
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include <cstdio>
+#include <fstream>
 
 #include "uvms/control/controller.hpp"
 #include "uvms/icat/hierarchy.hpp"
@@ -145,6 +147,26 @@ TEST(Mission, DualArmReachesGoalWithClosedChain) {
   EXPECT_LE(r.max_tilt_after_2s, 0.2);
   EXPECT_LE(r.max_grasp_residual, 1e-6);
   EXPECT_LE(r.max_closed_chain, 1e-3);
+}
+
+TEST(Mission, DualArmDriftCorrectionReducesClosedChainError) {
+  // The optional drift fix of section 6 (-k_c (x_a - x_b) on the rigid-grasp level) removes the integration
+  // drift of the closed chain that the paper formulation (k_c = 0) accumulates.
+  YAML::Node root = YAML::LoadFile(cfg("mission_dual.yaml"));
+  root["vehicle"] = cfg(root["vehicle"].as<std::string>());
+  root["tasks"][0]["drift_gain"] = 1.0;
+  const std::string file = ::testing::TempDir() + "uvms_dual_drift.yaml";
+  {
+    std::ofstream f(file);
+    f << YAML::Dump(root);
+  }
+  control::Controller with(file), without(cfg("mission_dual.yaml"));
+  const RunResult a = run(with, with.defaultGoal(), 0.01, 60.0);
+  const RunResult b = run(without, without.defaultGoal(), 0.01, 60.0);
+  print("dual k_c=1", a);
+  ASSERT_TRUE(a.ok && b.ok);
+  EXPECT_LT(a.max_closed_chain, 0.5 * b.max_closed_chain);
+  EXPECT_LE(a.max_closed_chain, 1e-3);
 }
 
 }  // namespace

@@ -174,6 +174,27 @@ TEST_F(Behaviour, ObjectPoseReferenceSaturationPreservesDirection) {
   EXPECT_NEAR(o.reference.tail<3>().norm(), 0.06, 1e-9);
 }
 
+TEST_F(Behaviour, RigidGraspDriftCorrection) {
+  UvmsData dd(dual);
+  UvmsState st(dual);
+  st.q(2) += 0.01;  // open the closed chain a little (arm a only)
+  ASSERT_TRUE(ok(updateKinematics(dual, st, dd)));
+  for (double kc : {0.0, 1.5}) {
+    RigidGraspParams p;
+    p.drift_gain = kc;
+    auto t = makeRigidGrasp("rg", dual, p);
+    TaskOutput o = t->makeOutput();
+    ASSERT_TRUE(ok(t->update(dual, dd, TaskContext{}, o)));
+    const Vector6 cc = closedChainError(dd);  // [p_a - p_b; rho(R_b, R_a)]
+    EXPECT_NEAR((o.value - cc).norm(), 0.0, 1e-12);
+    EXPECT_GT(o.value.norm(), 1e-3);
+    EXPECT_NEAR((o.reference + kc * cc).norm(), 0.0, 1e-12);  // paper (kc = 0): reference 0
+    EXPECT_EQ(o.activation, Vector::Ones(6));
+    EXPECT_EQ((o.J.block(0, 0, 6, 7) - dd.arm[0].J).norm(), 0.0);
+    EXPECT_EQ((o.J.block(0, 7, 6, 7) + dd.arm[1].J).norm(), 0.0);
+  }
+}
+
 TEST_F(Behaviour, MaskMultipliesActivation) {
   JointLimitsParams p;
   auto t = makeJointLimits("jl", m, p);
