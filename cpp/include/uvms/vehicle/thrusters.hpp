@@ -8,8 +8,9 @@
 // (max_forward_thrust for f_i > 0, max_reverse_thrust for f_i < 0) the whole f is scaled by the largest
 // s in (0, 1] that satisfies every limit, so T f = s T T^+ tau (same direction, smaller magnitude).
 //
-// Thrust-to-speed: f = k_forward * n * |n| for n >= 0 and k_reverse * n * |n| for n < 0 (n propeller
-// speed, rad/s), inverted exactly: n = sign(f) sqrt(|f| / k).
+// Thrust-to-speed: the configured curve thrust(speed) is piecewise linear over a table (speed strictly
+// increasing, thrust non-decreasing, through (0, 0)), as in the vehicle file; it is inverted exactly on
+// each segment (flat segments map to the speed closest to zero) and clamped to the table's ends.
 #pragma once
 #include <string>
 #include <vector>
@@ -21,20 +22,23 @@ namespace uvms::vehicle {
 
 struct ThrusterSpec {
   std::string name;
-  int node_id = 0;                       // CANopen node of the thruster's drive (1..127)
+  int node_id = 0;                       // CANopen node of the drive (0: given elsewhere, uvmsd can.*)
   Vector3 position = Vector3::Zero();    // m, in <v>
   Vector3 direction = Vector3::UnitX();  // thrust direction for positive speed, in <v> (normalised on load)
-  double k_forward = 0.0;                // N / (rad/s)^2, > 0
-  double k_reverse = 0.0;                // N / (rad/s)^2, > 0
-  double max_speed = 0.0;                // rad/s, > 0
-  double max_forward_thrust = 0.0;       // N, > 0  (default on load: k_forward * max_speed^2)
-  double max_reverse_thrust = 0.0;       // N, > 0 (magnitude; default k_reverse * max_speed^2)
+  double max_forward_thrust = 0.0;       // N, > 0 (allocation limit for f > 0)
+  double max_reverse_thrust = 0.0;       // N, > 0 (magnitude; allocation limit for f < 0)
+  double time_constant = 0.0;            // s, first-order speed response (simulation / documentation)
+  std::vector<double> curve_speed;       // rad/s, strictly increasing, contains 0
+  std::vector<double> curve_thrust;      // N, non-decreasing, 0 at speed 0, reaches both max thrusts
+  double max_speed = 0.0;                // rad/s: max |curve_speed| (set by validate/finalise)
 };
 
 struct ThrusterLayout {
   std::vector<ThrusterSpec> thrusters;
-  // Throws std::invalid_argument "<context>.thrusters[i].<key>: <problem>" (also duplicate names/nodes).
+  // Throws std::invalid_argument "<context>[i].<key>: <problem>" (also duplicate names / node ids).
   void validate(const std::string& context = "thrusters") const;
+  // Normalises directions and sets max_speed from the curves, then validates.
+  void finalise(const std::string& context = "thrusters");
 };
 
 // Thrust (N) -> speed (rad/s) and back, per the curve above. Non-finite input -> 0.
