@@ -1,0 +1,7 @@
+"""uvms.hil: the hardware behind uvmsd's CAN bus and navigation, simulated for hardware-in-the-loop tests.
+
+Submodules:
+    uvms.hil.drives   CiA 402 joint and thruster drives as CANopen nodes (canopen LocalNode on python-can)
+    uvms.hil.vehicle  rigid-body vehicle dynamics driven by the thruster drives
+    uvms.hil.runner   lockstep runner: uvmsd against the simulated drives and vehicle
+"""
