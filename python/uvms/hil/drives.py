@@ -113,6 +113,7 @@ def build_object_dictionary(node_id: int) -> od.ObjectDictionary:
     )
     for n in range(2):
         for comm, mapping, base in ((0x1400, 0x1600, 0x200 + 0x100 * n), (0x1800, 0x1A00, 0x180 + 0x100 * n)):
+            ttype = 255 if comm == 0x1800 else 1
             d.add_object(
                 _record(
                     "PDO communication",
