@@ -121,9 +121,7 @@ def build_object_dictionary(node_id: int) -> od.ObjectDictionary:
                     [
                         _var("Highest sub-index", comm + n, 0, dt.UNSIGNED8, "ro", 2),
                         _var("COB-ID", comm + n, 1, dt.UNSIGNED32, "rw", base + node_id),
-                        _var(
-                            "Transmission type", comm + n, 2, dt.UNSIGNED8, "rw", 255 if comm == 0x1800 else 1
-                        ),
+                        _var("Transmission type", comm + n, 2, dt.UNSIGNED8, "rw", ttype),
                     ],
                 )
             )
