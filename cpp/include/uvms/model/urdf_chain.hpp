@@ -17,8 +17,8 @@ struct ArmChain {
   Vector q_min, q_max;                   // [rad] from <limit lower upper>
   Vector qdot_max;                       // [rad/s] from <limit velocity>
   std::string base_link, tip_link;
-  // Fixed transform from the last revolute joint's segment frame to tip_link (fixed joints after the
-  // last revolute joint); already folded into the last segment, kept for information.
+  // Fixed joints after the last revolute joint are folded into the last segment, so the chain's
+  // tip frame is tip_link itself.
   int joints() const { return static_cast<int>(joint_names.size()); }
 };
 
