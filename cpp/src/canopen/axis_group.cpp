@@ -1,6 +1,7 @@
 #include "uvms/canopen/axis_group.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace uvms::canopen {
@@ -45,7 +46,9 @@ Status AxisGroup::readPositions(VectorRef q) noexcept {
     const DriveStatus& s = master_.status(drives_[k]);
     const AxisConversion& a = axes_[k];
     const double v = (static_cast<double>(s.position) - a.offset_counts) / a.counts_per_rad;
-    const bool ok = s.feedback_valid && std::isfinite(v) && v >= a.min_position - positionMargin &&
+    // INT32_MIN is the drives' "invalid position" marker (an INTEGER32 cannot carry a NaN).
+    const bool ok = s.feedback_valid && s.position != std::numeric_limits<std::int32_t>::min() &&
+                    std::isfinite(v) && v >= a.min_position - positionMargin &&
                     v <= a.max_position + positionMargin;
     valid_[k] = ok ? 1 : 0;
     if (ok) last_q_[static_cast<Eigen::Index>(k)] = v;

@@ -763,7 +763,8 @@ def _command(ds: DriveSet, line: str) -> str:
     words = line.split()
     if not words:
         return ""
-    op, args = words[0], [int(w, 0) for w in words[1:]]
+    op = words[0]
+    args = [float(w) if w.lower() == "nan" else int(w, 0) for w in words[1:]]
     if op == "stop_heartbeat":
         ds.stop_heartbeat(args[0])
     elif op == "start_heartbeat":

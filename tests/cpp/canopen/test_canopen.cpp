@@ -496,6 +496,13 @@ TEST(AxisGroup, ConvertsUnitsClampsAndRejectsBadValues) {
   EXPECT_TRUE(arm.positionValid(0));
   EXPECT_FALSE(arm.positionValid(1));
   EXPECT_EQ(q[1], last);
+  rig.drives[1]->position = 1000;  // back in range
+  for (int i = 0; i < 3; ++i) rig.cycle();
+  EXPECT_EQ(arm.readPositions(q), Status::Ok);
+  rig.drives[1]->position = std::numeric_limits<std::int32_t>::min();  // the drives' NaN marker
+  for (int i = 0; i < 3; ++i) rig.cycle();
+  EXPECT_EQ(arm.readPositions(q), Status::InvalidArgument);
+  EXPECT_FALSE(arm.positionValid(1));
   Vector wrong(3);
   EXPECT_EQ(arm.readPositions(wrong), Status::SizeMismatch);
   EXPECT_TRUE(arm.allOperational());

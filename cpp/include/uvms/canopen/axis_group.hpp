@@ -38,10 +38,10 @@ class AxisGroup {
   const AxisConversion& axis(std::size_t k) const noexcept { return axes_[k]; }
   std::size_t driveIndex(std::size_t k) const noexcept { return drives_[k]; }
 
-  // Feedback in rad. Per-axis flags in `valid`: a value is valid when the drive has sent feedback and it is
-  // finite and within [min_position, max_position] (+ margin). Returns Ok when all are valid, otherwise
-  // InvalidArgument (out of range / no feedback) and the invalid entries are left at their last valid
-  // value (0 before any). SizeMismatch when q has the wrong size.
+  // Feedback in rad. Per-axis flags in `valid`: a value is valid when the drive has sent feedback, it is
+  // not the INTEGER32 invalid marker -2^31, and it is within [min_position, max_position] (+ margin). Returns
+  // Ok when all are valid, otherwise InvalidArgument (out of range / no feedback) and the invalid entries are
+  // left at their last valid value (0 before any). SizeMismatch when q has the wrong size.
   Status readPositions(VectorRef q) noexcept;
   Status readVelocities(VectorRef qdot) const noexcept;  // rad/s from 0x606C
   bool positionValid(std::size_t k) const noexcept { return valid_[k] != 0; }
