@@ -24,6 +24,10 @@ find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+# lcm-gen must match the C++ liblcm headers: pip's lcm wheel ships a newer lcm-gen (found first inside a
+# venv) whose C++ output does not compile against Debian's liblcm 1.3.1. Prefer the one of the library.
+pkg_get_variable(LCM_PREFIX lcm prefix)
+find_program(LCM_GEN lcm-gen HINTS ${LCM_PREFIX}/bin NO_DEFAULT_PATH)
 find_program(LCM_GEN lcm-gen REQUIRED)
 
 # Warnings apply to our own targets only (see uvms_warnings), never to third-party headers.
