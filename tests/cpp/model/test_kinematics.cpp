@@ -6,6 +6,7 @@
 #include <cmath>
 #include <functional>
 #include <random>
+#include <sstream>
 
 #include "support/alloc_counter.hpp"
 #include "uvms/model/lie.hpp"
@@ -112,7 +113,9 @@ void checkAllJacobians(const UvmsModel& m, int trials, unsigned seed) {
                          }).topRows(3);
     EXPECT_LE(relErr(Jp, Jp_fd), 1e-6);
   }
-  ::testing::Test::RecordProperty("worst_relative_error", std::to_string(worst));
+  std::ostringstream w;
+  w << std::scientific << worst;
+  ::testing::Test::RecordProperty("worst_relative_error", w.str());
 }
 
 TEST(Kinematics, SingleArmJacobiansMatchFiniteDifferences) {
