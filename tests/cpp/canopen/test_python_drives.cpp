@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <stdexcept>
 #include <string>
 
 #include "../can/netns.hpp"
@@ -79,13 +80,10 @@ struct PythonDrives {
   }
 };
 
-}  // namespace
-
-TEST(PythonDrives, CppMasterRunsThemOverUdpMulticastInPrivateNetns) {
-  const std::string python = std::string(UVMS_SOURCE_DIR) + "/.venv/bin/python";
-  ASSERT_EQ(::access(python.c_str(), X_OK), 0) << python << " missing: run ./dev.sh build first";
-  const int rc = uvms::testing::runInPrivateNetns([] {
-    const std::string url = "udpmc:239.74.163.2:43120";
+// The whole scenario on one bus URL; returns 0 or a failure code (prints the failed check).
+int masterAgainstPythonDrives(const std::string& url) {
+  {
+    const bool userspace = url.rfind("udpmc:", 0) == 0;
     PythonDrives py;
     NETNS_CHECK(py.start(url));
     for (int i = 0; i < 500 && py.output.find("ready") == std::string::npos; ++i) {
@@ -201,7 +199,8 @@ TEST(PythonDrives, CppMasterRunsThemOverUdpMulticastInPrivateNetns) {
     py.command("garbage");
     until([] { return false; }, 0.3);
     NETNS_CHECK(bus->counters().error_frames >= before.error_frames + 3);
-    NETNS_CHECK(bus->counters().rx_malformed >= before.rx_malformed + 4);
+    if (userspace) NETNS_CHECK(bus->counters().rx_malformed >= before.rx_malformed + 4);
+    if (!userspace) NETNS_CHECK(bus->counters().rx_overruns >= before.rx_overruns + 3);  // CRTL_RX_OVERFLOW
     NETNS_CHECK(arm.allOperational() && thr.allOperational());
     for (std::size_t i = 0; i < 3; ++i) NETNS_CHECK(master.status(i).pdo_malformed == 0u);
     NETNS_CHECK(master.txFailures() == 0u);
@@ -217,6 +216,31 @@ TEST(PythonDrives, CppMasterRunsThemOverUdpMulticastInPrivateNetns) {
     }
     std::fprintf(stderr, "python drives did not exit\n");
     return 2;
-  });
-  EXPECT_EQ(rc, 0);
+  }
+}
+
+}  // namespace
+
+void requireVenv() {
+  const std::string python = std::string(UVMS_SOURCE_DIR) + "/.venv/bin/python";
+  ASSERT_EQ(::access(python.c_str(), X_OK), 0) << python << " missing: run ./dev.sh build first";
+}
+
+TEST(PythonDrives, CppMasterRunsThemOverUdpMulticastInPrivateNetns) {
+  requireVenv();
+  EXPECT_EQ(
+      uvms::testing::runInPrivateNetns([] { return masterAgainstPythonDrives("udpmc:239.74.163.2:43120"); }),
+      0);
+}
+
+// Real SocketCAN where the kernel has it (user-mode Linux: tests/cpp/can/uml_can_tests.sh creates vcan0 and
+// runs this; UVMS_TEST_VCAN names the interface); on kernels without CAN the bus refuses cleanly.
+TEST(PythonDrives, CppMasterRunsThemOverSocketCanWhereTheKernelHasIt) {
+  requireVenv();
+  if (!can::socketCanSupported()) {
+    EXPECT_THROW(can::openBus("socketcan:vcan0"), std::runtime_error);
+    return;
+  }
+  const char* env = std::getenv("UVMS_TEST_VCAN");
+  EXPECT_EQ(masterAgainstPythonDrives(std::string("socketcan:") + (env ? env : "vcan0")), 0);
 }
