@@ -154,7 +154,8 @@ Status CanopenHardware::read(double t, HardwareFeedback& fb) noexcept {
     failed = failed || s.config == canopen::ConfigState::Failed;
     operational = operational && fb.thruster_drive[k].operational;
   }
-  if (configured && operational) ready_latched_ = true;
+  (void)operational;  // enabling is the core's job (HOLD enables the drives once configured)
+  if (configured && !failed) ready_latched_ = true;
   fb.ready = ready_latched_;
   fb.failed = failed;
   BusTotals b;

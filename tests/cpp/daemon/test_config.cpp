@@ -1,0 +1,120 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <regex>
+#include <string>
+
+#include "uvms/daemon/config.hpp"
+#include "uvms/daemon/daemon.hpp"
+
+using namespace uvms::daemon;
+
+namespace {
+const std::string kConfig = std::string(UVMS_SOURCE_DIR) + "/config";
+
+std::string shipped() {
+  std::ifstream f(kConfig + "/uvmsd_single.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// Replace the first match of `pattern` in the shipped configuration and expect a load error that names
+// the key and the problem.
+void expectError(const std::string& pattern, const std::string& replacement, const std::string& key,
+                 const std::string& problem) {
+  const std::string text = std::regex_replace(shipped(), std::regex(pattern), replacement,
+                                              std::regex_constants::format_first_only);
+  ASSERT_NE(text, shipped()) << "pattern not found: " << pattern;
+  try {
+    loadDaemonConfigString(text, "test.yaml", kConfig);
+    FAIL() << "accepted: " << pattern << " -> " << replacement;
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("test.yaml: "), std::string::npos) << m;
+    EXPECT_NE(m.find(key), std::string::npos) << m;
+    EXPECT_NE(m.find(problem), std::string::npos) << m;
+  }
+}
+}  // namespace
+
+TEST(DaemonConfig, ShippedConfigurationsLoad) {
+  const DaemonConfig c = loadDaemonConfig(kConfig + "/uvmsd_single.yaml");
+  EXPECT_EQ(c.rate_hz, 100.0);
+  EXPECT_FALSE(c.lockstep);
+  EXPECT_EQ(c.can.joints.size(), 7u);
+  EXPECT_EQ(c.can.joints[3].node_id, 4);
+  EXPECT_EQ(c.can.thruster_node_ids.size(), 8u);
+  EXPECT_EQ(c.can.arm.bus, "socketcan:can0");
+  EXPECT_NE(c.mission_file.find("mission_single.yaml"), std::string::npos);
+  EXPECT_DOUBLE_EQ(c.core.period, 0.01);
+  EXPECT_DOUBLE_EQ(c.core.navigation_timeout, 0.5);
+  const DaemonConfig h = loadDaemonConfig(kConfig + "/uvmsd_hil.yaml");
+  EXPECT_TRUE(h.lockstep);
+  EXPECT_EQ(h.can.arm.bus, "socketcan:vcan0");
+}
+
+TEST(DaemonConfig, CheckConfigurationLoadsMissionAndVehicle) {
+  const std::string s = checkConfiguration(kConfig + "/uvmsd_single.yaml");
+  EXPECT_NE(s.find("OK"), std::string::npos) << s;
+  EXPECT_NE(s.find("7 joints"), std::string::npos) << s;
+  EXPECT_NE(s.find("8 thrusters"), std::string::npos) << s;
+}
+
+TEST(DaemonConfig, ErrorsNameKeyAndProblem) {
+  expectError("rate_hz: 100", "rate_hz: -5", "loop.rate_hz", "must be > 0");
+  expectError("rate_hz: 100", "rate_hz: fast", "loop.rate_hz", "must be a number");
+  expectError("rate_hz: 100", "rate_hz: 100\n  rate: 5", "loop.rate", "unknown key");
+  expectError("agent_id: 0", "agent_id: 0\nfoo: 1", "foo", "unknown key");
+  expectError("mode: monotonic", "mode: sundial", "clock.mode", "must be 'monotonic' or 'lockstep'");
+  expectError("priority: 80", "priority: 120", "loop.realtime.priority", "must be in [1, 99]");
+  expectError("sched_fifo: true", "sched_fifo: maybe", "loop.realtime.sched_fifo", "true or false");
+  expectError("mission: mission_single.yaml", "mission: nowhere.yaml", "mission", "cannot open");
+  expectError("bus: socketcan:can0", "bus: serial:/dev/ttyS0", "can.arm.bus", "unknown bus URL");
+  expectError("bus: socketcan:can0", "bus: udpmc:239.74.163.2", "can.arm.bus", "udpmc:GROUP:PORT");
+  expectError("node_id: 2,", "node_id: 1,", "can.arm.joints[1].node_id", "duplicate node id 1");
+  expectError("node_id: 2,", "node_id: 200,", "can.arm.joints[1].node_id", "must be in [1, 127]");
+  expectError("counts_per_rad: 10000,", "counts_per_rad: 0,", "can.arm.joints[0].counts_per_rad", "non-zero");
+  expectError("node_ids: \\[11,", "node_ids: [1,", "can.thrusters.node_ids[0]", "duplicate node id 1");
+  expectError("heartbeat_timeout_s: 0.1", "heartbeat_timeout_s: 0.01", "can.arm.heartbeat_timeout_s",
+              "must exceed heartbeat_period_ms");
+  expectError("navigation_s: 0.5", "navigation_s: 0.001", "timeouts.navigation_s",
+              "at least one control period");
+  expectError("supervisor_s: 2.0", "supervisor_s: -1", "timeouts.supervisor_s", "must be > 0");
+  expectError("url: \"udpm://239.255.76.67:7667\\?ttl=0\"", "url: nowhere", "lcm.url", "LCM provider URL");
+  expectError("\ncan:\n", "\ncan_bus:\n", "can_bus", "unknown key");
+}
+
+TEST(DaemonConfig, MissingSectionsAndBadFiles) {
+  EXPECT_THROW(loadDaemonConfig("/nonexistent/uvmsd.yaml"), std::invalid_argument);
+  try {
+    loadDaemonConfigString("mission: mission_single.yaml\n", "m.yaml", kConfig);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("m.yaml: can: missing"), std::string::npos) << e.what();
+  }
+  try {
+    loadDaemonConfigString("[1, 2", "broken.yaml", kConfig);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("broken.yaml"), std::string::npos) << e.what();
+  }
+  // Joint count must match the mission model: found by --check-config, not at run time.
+  std::string text = shipped();
+  const auto p = text.find("      - {name: arm_joint7");
+  text.erase(p, text.find('\n', p) - p + 1);
+  const std::string path = ::testing::TempDir() + "/uvmsd_six_joints.yaml";
+  {
+    std::ofstream f(path);
+    f << std::regex_replace(text, std::regex("mission: mission_single.yaml"),
+                            "mission: " + kConfig + "/mission_single.yaml");
+  }
+  try {
+    checkConfiguration(path);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("can.arm.joints: 6 joints configured, the mission model has 7"),
+              std::string::npos)
+        << e.what();
+  }
+}

@@ -1,0 +1,492 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <lcm/lcm-cpp.hpp>
+#include <memory>
+#include <random>
+#include <uvms_msgs/fault_report_t.hpp>
+#include <uvms_msgs/lockstep_t.hpp>
+#include <uvms_msgs/navigation_t.hpp>
+#include <uvms_msgs/supervisor_command_t.hpp>
+#include <vector>
+
+#include "sim_hardware.hpp"
+#include "support/alloc_counter.hpp"
+#include "uvms/daemon/config.hpp"
+#include "uvms/daemon/core.hpp"
+#include "uvms/daemon/lcm_io.hpp"
+#include "uvms/daemon/loop.hpp"
+#include "uvms/vehicle/config.hpp"
+
+using namespace uvms;
+using namespace uvms::daemon;
+using uvms::daemon::testing::SimHardware;
+using uvms_msgs::fault_report_t;
+using uvms_msgs::supervisor_command_t;
+
+namespace {
+const std::string kConfig = std::string(UVMS_SOURCE_DIR) + "/config";
+
+class Core : public ::testing::Test {
+ protected:
+  Core()
+      : ctl(kConfig + "/mission_single.yaml"),
+        act(vehicle::loadVehicleActuation(kConfig + "/vehicle_single.yaml")),
+        alloc(act.layout),
+        io(std::make_unique<Handoff>()),
+        hw(ctl.model().nq(), alloc.size(), 0.01) {
+    cfg.period = 0.01;
+    cfg.navigation_timeout = 0.5;
+    cfg.supervisor_timeout = 2.0;
+    hw.setJoints(ctl.startState().q.data());
+    pose = ctl.startState().wTv;
+    core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+    faults.reserve(100000);  // the test's own bookkeeping must not allocate inside counted sections
+  }
+
+  void sendNav() {
+    NavSample n;
+    n.t_rx = t;
+    n.seq = nav_seq++;
+    for (int i = 0; i < 3; ++i) n.position[i] = pose.translation()[i];
+    const Eigen::Quaterniond q(pose.linear());
+    n.orientation[0] = q.w();
+    n.orientation[1] = q.x();
+    n.orientation[2] = q.y();
+    n.orientation[3] = q.z();
+    ASSERT_TRUE(io->navigation.push(n));
+  }
+  void sendSupervisor(std::int8_t cmd) {
+    SupervisorSample s;
+    s.t_rx = t;
+    s.command = cmd;
+    ASSERT_TRUE(io->supervisor.push(s));
+  }
+  // One cycle; navigation and the supervisor heartbeat are sent unless switched off.
+  Status step() {
+    if (nav_on) sendNav();
+    if (supervisor_on) sendSupervisor(supervisor_command_t::NONE);
+    const Status s = core->cycle(t);
+    t += 0.01;
+    CycleSample c;
+    while (io->cycles.pop(c)) last_sample = c;
+    FaultEvent e;
+    while (io->faults.pop(e)) faults.push_back(e);
+    return s;
+  }
+  void steps(int n) {
+    for (int i = 0; i < n; ++i) step();
+  }
+  void toRun() {
+    steps(2);
+    ASSERT_EQ(core->mode(), Mode::Hold);
+    sendSupervisor(supervisor_command_t::RUN);
+    steps(5);
+    ASSERT_EQ(core->mode(), Mode::Run);
+  }
+  bool jointsZero() const {
+    for (int i = 0; i < ctl.model().nq(); ++i)
+      if (core->lastCommand().qdot[i] != 0.0) return false;
+    return true;
+  }
+  double jointCommandNorm() const {
+    double s = 0;
+    for (int i = 0; i < ctl.model().nq(); ++i) s += core->lastCommand().qdot[i] * core->lastCommand().qdot[i];
+    return std::sqrt(s);
+  }
+  const FaultEvent* findFault(std::int16_t code, bool active) const {
+    for (const FaultEvent& e : faults)
+      if (e.code == code && e.active == active) return &e;
+    return nullptr;
+  }
+  // Cycles until pred() holds (at most `limit`), -1 if never.
+  template <class P>
+  int cyclesUntil(P pred, int limit) {
+    for (int i = 1; i <= limit; ++i) {
+      step();
+      if (pred()) return i;
+    }
+    return -1;
+  }
+
+  control::Controller ctl;
+  vehicle::VehicleActuationConfig act;
+  vehicle::AllocationModel alloc;
+  std::unique_ptr<Handoff> io;
+  SimHardware hw;
+  CoreConfig cfg;
+  std::unique_ptr<DaemonCore> core;
+  Isometry pose;
+  double t = 0.0;
+  std::int64_t nav_seq = 0;
+  bool nav_on = true, supervisor_on = true;
+  CycleSample last_sample;
+  std::vector<FaultEvent> faults;
+};
+}  // namespace
+
+TEST_F(Core, InitHoldRunSequence) {
+  hw.ready_after = 0.05;
+  step();
+  EXPECT_EQ(core->mode(), Mode::Init);
+  EXPECT_FALSE(core->lastCommand().enable) << "drives stay disabled while they start";
+  steps(6);
+  EXPECT_EQ(core->mode(), Mode::Hold);
+  EXPECT_EQ(core->holdReason(), HoldReason::Commanded) << "no RUN from the supervisor yet";
+  EXPECT_TRUE(core->lastCommand().enable);
+  EXPECT_TRUE(jointsZero());
+  sendSupervisor(supervisor_command_t::RUN);
+  steps(30);
+  EXPECT_EQ(core->mode(), Mode::Run);
+  EXPECT_GT(jointCommandNorm() + core->vehicleReference().norm(), 1e-4) << "the mission moves the robot";
+  EXPECT_EQ(last_sample.mode, std::int8_t(Mode::Run));
+  EXPECT_EQ(last_sample.nq, 7);
+  EXPECT_GE(last_sample.action, 0);
+  EXPECT_EQ(core->activeFaults(), 0);
+  sendSupervisor(supervisor_command_t::HOLD);
+  step();
+  EXPECT_EQ(core->mode(), Mode::Hold);
+  EXPECT_TRUE(jointsZero());
+}
+
+TEST_F(Core, StartupTimeoutIsAFault) {
+  cfg.startup_timeout = 0.1;
+  core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+  hw.ready_after = 100.0;
+  steps(20);
+  EXPECT_EQ(core->mode(), Mode::Fault);
+  EXPECT_EQ(core->holdReason(), HoldReason::StartupFailed);
+}
+
+TEST_F(Core, HeartbeatLostZeroesJointsAndHoldsWithinThreeCycles) {
+  toRun();
+  steps(20);
+  ASSERT_GT(jointCommandNorm(), 0.0);
+  hw.fb.joint_drive[3].heartbeat_lost = true;
+  const int n = cyclesUntil([&] { return core->mode() == Mode::Fault && jointsZero(); }, 10);
+  ASSERT_GE(n, 1);
+  EXPECT_LE(n, 3);
+  EXPECT_EQ(core->holdReason(), HoldReason::DriveFault);
+  const FaultEvent* e = findFault(fault_report_t::HEARTBEAT_LOST, true);
+  ASSERT_NE(e, nullptr) << "reported";
+  EXPECT_EQ(e->node_id, 4);
+  EXPECT_NE(last_sample.active_faults & (1 << (fault_report_t::HEARTBEAT_LOST - 1)), 0);
+  EXPECT_EQ(last_sample.mode, std::int8_t(Mode::Fault));
+  // Vehicle holds the pose captured at the fault: no error yet, so a zero reference.
+  EXPECT_LT(core->vehicleReference().norm(), 1e-9);
+  // Latched: the heartbeat comes back but FAULT stays until RESET_FAULTS.
+  hw.fb.joint_drive[3].heartbeat_lost = false;
+  steps(10);
+  EXPECT_EQ(core->mode(), Mode::Fault);
+  EXPECT_TRUE(jointsZero());
+  sendSupervisor(supervisor_command_t::RESET_FAULTS);
+  steps(3);
+  EXPECT_EQ(core->mode(), Mode::Hold);
+  EXPECT_NE(findFault(fault_report_t::HEARTBEAT_LOST, false), nullptr) << "clearing is reported";
+  sendSupervisor(supervisor_command_t::RUN);
+  steps(3);
+  EXPECT_EQ(core->mode(), Mode::Run);
+}
+
+TEST_F(Core, EmcyZeroesJointsAndNeedsAFaultReset) {
+  toRun();
+  steps(10);
+  hw.fb.joint_drive[0].emcy_active = true;
+  hw.fb.joint_drive[0].emcy_code = 0x8611;  // following error
+  const int n = cyclesUntil([&] { return core->mode() == Mode::Fault && jointsZero(); }, 10);
+  ASSERT_GE(n, 1);
+  EXPECT_LE(n, 3);
+  const FaultEvent* e = findFault(fault_report_t::EMCY, true);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->detail, 0x8611);
+  EXPECT_EQ(e->node_id, 1);
+  hw.clear_on_reset = true;
+  sendSupervisor(supervisor_command_t::RESET_FAULTS);
+  steps(3);
+  EXPECT_GE(hw.fault_resets, 1) << "the reset reaches the drives";
+  EXPECT_EQ(core->mode(), Mode::Hold);
+}
+
+TEST_F(Core, ThrusterDriveFaultAlsoHolds) {
+  toRun();
+  hw.fb.thruster_drive[2].fault = true;
+  const int n = cyclesUntil([&] { return core->mode() == Mode::Fault && jointsZero(); }, 10);
+  EXPECT_GE(n, 1);
+  EXPECT_LE(n, 3);
+  ASSERT_NE(findFault(fault_report_t::DRIVE_FAULT, true), nullptr);
+  EXPECT_EQ(findFault(fault_report_t::DRIVE_FAULT, true)->node_id, 13);
+}
+
+TEST_F(Core, StaleNavigationHoldsAndResumes) {
+  toRun();
+  const double last_nav = t - 0.01;
+  nav_on = false;
+  // Within the timeout the last sample is still used.
+  steps(45);
+  EXPECT_EQ(core->mode(), Mode::Run);
+  const int n = cyclesUntil([&] { return core->mode() == Mode::Hold; }, 20);
+  ASSERT_GT(n, 0);
+  EXPECT_NEAR((t - 0.01) - last_nav, 0.5, 0.0101) << "hold one cycle after the timeout";
+  EXPECT_EQ(core->holdReason(), HoldReason::NavigationStale);
+  EXPECT_TRUE(jointsZero());
+  EXPECT_LT(core->vehicleReference().norm(), 1e-12) << "no navigation: zero velocity reference";
+  EXPECT_NE(findFault(fault_report_t::NAV_STALE, true), nullptr);
+  nav_on = true;
+  steps(2);
+  EXPECT_EQ(core->mode(), Mode::Run) << "the supervisor's last word was RUN";
+  EXPECT_NE(findFault(fault_report_t::NAV_STALE, false), nullptr);
+}
+
+TEST_F(Core, SilentSupervisorHolds) {
+  toRun();
+  supervisor_on = false;
+  const int n = cyclesUntil([&] { return core->mode() == Mode::Hold; }, 400);
+  ASSERT_GT(n, 0);
+  EXPECT_NEAR(double(n) * 0.01, 2.0, 0.03);
+  EXPECT_EQ(core->holdReason(), HoldReason::SupervisorSilent);
+  EXPECT_TRUE(jointsZero());
+  EXPECT_NE(findFault(fault_report_t::SUPERVISOR_SILENT, true), nullptr);
+}
+
+TEST_F(Core, NanJointFeedbackGivesSafeOutputAndReport) {
+  toRun();
+  hw.nan_joint = 2;
+  step();
+  EXPECT_EQ(core->mode(), Mode::Hold);
+  EXPECT_EQ(core->holdReason(), HoldReason::FeedbackInvalid);
+  EXPECT_TRUE(jointsZero());
+  for (int i = 0; i < alloc.size(); ++i) EXPECT_TRUE(std::isfinite(core->lastCommand().thruster_speed[i]));
+  const FaultEvent* e = findFault(fault_report_t::FEEDBACK_INVALID, true);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->detail, 2);
+  EXPECT_EQ(e->node_id, 3);
+  hw.nan_joint = -1;
+  steps(2);
+  EXPECT_EQ(core->mode(), Mode::Run);
+}
+
+TEST_F(Core, OutOfRangeJointFeedbackGivesSafeOutput) {
+  toRun();
+  hw.fb.q[5] = ctl.model().qMax()[5] + 0.5;
+  step();
+  EXPECT_EQ(core->holdReason(), HoldReason::FeedbackInvalid);
+  EXPECT_TRUE(jointsZero());
+  hw.fb.q[5] = ctl.model().qMax()[5] + 0.01;  // within the margin: accepted
+  hw.fb.q_valid[5] = false;                   // ... but the drive says it is not valid
+  step();
+  EXPECT_EQ(core->holdReason(), HoldReason::FeedbackInvalid);
+}
+
+TEST_F(Core, HoldLawSteersBackToTheHoldPose) {
+  steps(3);
+  ASSERT_EQ(core->mode(), Mode::Hold);
+  const Isometry hold = core->holdPose();
+  pose.translation() += Vector3(1.0, 0.0, 0.0);  // pushed 1 m north (vehicle heading north)
+  steps(1);
+  const Vector6 nu = core->vehicleReference();
+  EXPECT_LT(nu[0], 0.0) << "back towards the hold pose";
+  EXPECT_NEAR(nu.head<3>().norm(), cfg.hold.max_linear_speed, 1e-9) << "saturated";
+  EXPECT_TRUE(core->holdPose().isApprox(hold));
+  EXPECT_GT(core->wrench().head<3>().norm(), 0.0);
+}
+
+TEST_F(Core, BusErrorsAndDeadlineMissesAreCountedAndReported) {
+  toRun();
+  hw.fb.bus.error_frames = 3;
+  hw.fb.bus.rx_overruns = 2;
+  step();
+  const FaultEvent* e = findFault(fault_report_t::BUS_ERROR, false);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->detail, 5);
+  EXPECT_EQ(last_sample.bus.error_frames, 3u);
+  EXPECT_EQ(last_sample.bus.rx_overruns, 2u);
+  core->noteDeadlineMisses(1, t);
+  FaultEvent f;
+  ASSERT_TRUE(io->faults.pop(f));
+  EXPECT_EQ(f.code, std::int16_t(fault_report_t::DEADLINE_MISS));
+  EXPECT_EQ(f.detail, 1);
+}
+
+// The daemon's real cycle on the loop: one overrunning cycle is counted, the next runs on the grid.
+TEST_F(Core, OverrunInTheRealCycleKeepsTheSchedule) {
+  ManualClock clock;
+  FixedRateLoop loop(clock, 0.01);
+  std::vector<double> ts;
+  for (int k = 0; k < 8; ++k) {
+    if (nav_on) sendNav();
+    sendSupervisor(k == 1 ? supervisor_command_t::RUN : supervisor_command_t::NONE);
+    loop.step([&](double tk, std::int64_t i) {
+      t = tk;
+      core->cycle(tk);
+      ts.push_back(tk);
+      clock.advance(i == 4 ? 0.0125 : 0.002);
+    });
+    core->noteDeadlineMisses(loop.stats().deadline_misses, t);
+    CycleSample c;
+    while (io->cycles.pop(c)) last_sample = c;
+  }
+  EXPECT_EQ(loop.stats().deadline_misses, 1);
+  EXPECT_EQ(loop.stats().skipped, 1);
+  EXPECT_NEAR(ts[5], 0.06, 1e-12) << "0.05 skipped, 0.06 on the grid";
+  EXPECT_NEAR(ts[7], 0.08, 1e-12);
+  EXPECT_EQ(core->mode(), Mode::Run) << "an overrun alone does not stop the mission";
+  bool reported = false;
+  FaultEvent f;
+  while (io->faults.pop(f)) reported |= f.code == fault_report_t::DEADLINE_MISS;
+  EXPECT_TRUE(reported);
+}
+
+TEST_F(Core, CycleDoesNotAllocate) {
+  toRun();
+  steps(50);  // warm up: phase switch bookkeeping, first transitions
+  {
+    uvms::testing::AllocationCounter c;
+    for (int i = 0; i < 100; ++i) step();        // RUN
+    hw.fb.joint_drive[1].heartbeat_lost = true;  // FAULT transition and hold
+    for (int i = 0; i < 10; ++i) step();
+    hw.fb.joint_drive[1].heartbeat_lost = false;
+    sendSupervisor(supervisor_command_t::RESET_FAULTS);
+    for (int i = 0; i < 5; ++i) step();
+    hw.nan_joint = 0;  // invalid feedback
+    for (int i = 0; i < 5; ++i) step();
+    hw.nan_joint = -1;
+    nav_on = false;  // stale navigation
+    for (int i = 0; i < 60; ++i) step();
+    EXPECT_EQ(c.count(), 0u) << "heap allocations in DaemonCore::cycle";
+  }
+  EXPECT_EQ(core->telemetryDropped(), 0u);
+}
+
+// ---- LCM I/O: decoding and validation of incoming messages ----
+
+class Io : public ::testing::Test {
+ protected:
+  Io() : ctl(kConfig + "/mission_single.yaml"), io(std::make_unique<Handoff>()) {
+    cfg = loadDaemonConfig(kConfig + "/uvmsd_single.yaml");
+    cfg.lcm.url = "memq://";
+    lcm = std::make_unique<LcmIo>(cfg, *io, clock, &lockstep, ctl, LoopInfo{});
+  }
+  template <class M>
+  std::vector<std::uint8_t> encode(const M& m) {
+    std::vector<std::uint8_t> b(std::size_t(m.getEncodedSize()));
+    m.encode(b.data(), 0, int(b.size()));
+    return b;
+  }
+  uvms_msgs::navigation_t nav() {
+    uvms_msgs::navigation_t n{};
+    n.agent_id = 0;
+    n.seq = 1;
+    n.pose.orientation[0] = 1.0;
+    n.valid = true;
+    return n;
+  }
+
+  control::Controller ctl;
+  std::unique_ptr<Handoff> io;
+  DaemonConfig cfg;
+  ManualClock clock;
+  LockstepClock lockstep;
+  std::unique_ptr<LcmIo> lcm;
+};
+
+TEST_F(Io, ValidNavigationIsHandedOver) {
+  auto b = encode(nav());
+  clock.set(3.0);
+  lcm->handleRaw("UVMS_NAV", b.data(), b.size());
+  NavSample s;
+  ASSERT_TRUE(io->navigation.pop(s));
+  EXPECT_DOUBLE_EQ(s.t_rx, 3.0);
+  EXPECT_EQ(lcm->counters().rejected.load(), 0);
+}
+
+TEST_F(Io, InvalidNavigationIsRejected) {
+  auto n = nav();
+  n.pose.position[1] = std::nan("");
+  auto b1 = encode(n);
+  n = nav();
+  n.pose.orientation[0] = 0.5;  // not unit
+  auto b2 = encode(n);
+  n = nav();
+  n.agent_id = 3;
+  auto b3 = encode(n);
+  n = nav();
+  n.velocity[0] = 50.0;  // out of range
+  auto b4 = encode(n);
+  n = nav();
+  n.valid = false;
+  auto b5 = encode(n);
+  for (auto* b : {&b1, &b2, &b3, &b4, &b5}) lcm->handleRaw("UVMS_NAV", b->data(), b->size());
+  auto good = encode(nav());
+  lcm->handleRaw("UVMS_NAV", good.data(), good.size() - 3);  // truncated
+  NavSample s;
+  EXPECT_FALSE(io->navigation.pop(s));
+  EXPECT_EQ(lcm->counters().rejected.load(), 6);
+}
+
+TEST_F(Io, MalformedMessagesNeverCrash) {
+  std::mt19937 rng(42);
+  const char* channels[] = {"UVMS_NAV", "UVMS_SUPERVISOR", "UVMS_CLOCK"};
+  int n = 0;
+  for (int i = 0; i < 3000; ++i) {
+    std::vector<std::uint8_t> b(rng() % 300);
+    for (auto& x : b) x = std::uint8_t(rng());
+    // Half of them carry the right fingerprint so decoding goes past the type check.
+    if (b.size() >= 8 && (i & 1)) {
+      std::vector<std::uint8_t> proto = i % 3 == 0   ? encode(nav())
+                                        : i % 3 == 1 ? encode(uvms_msgs::supervisor_command_t{})
+                                                     : encode(uvms_msgs::lockstep_t{});
+      std::copy(proto.begin(), proto.begin() + 8, b.begin());
+    }
+    lcm->handleRaw(channels[i % 3], b.data(), b.size());
+    ++n;
+  }
+  lcm->handleRaw("UVMS_NAV", nullptr, 0);
+  EXPECT_EQ(lcm->counters().received.load(), n + 1);
+  EXPECT_GE(lcm->counters().rejected.load(), n - 5)
+      << "(random bytes that decode to a valid message are rare)";
+}
+
+TEST_F(Io, SupervisorCommandsAreValidated) {
+  uvms_msgs::supervisor_command_t m{};
+  m.agent_id = 0;
+  m.command = supervisor_command_t::RUN;
+  auto ok = encode(m);
+  m.command = 42;
+  auto bad = encode(m);
+  m.command = supervisor_command_t::SET_GOAL;
+  m.has_goal = true;
+  m.goal.orientation[0] = std::nan("");
+  auto badgoal = encode(m);
+  m = {};
+  m.agent_id = -1;  // broadcast
+  m.command = supervisor_command_t::HOLD;
+  auto bcast = encode(m);
+  for (auto* b : {&ok, &bad, &badgoal, &bcast}) lcm->handleRaw("UVMS_SUPERVISOR", b->data(), b->size());
+  SupervisorSample s;
+  ASSERT_TRUE(io->supervisor.pop(s));
+  EXPECT_EQ(s.command, std::int8_t(supervisor_command_t::RUN));
+  ASSERT_TRUE(io->supervisor.pop(s));
+  EXPECT_EQ(s.command, std::int8_t(supervisor_command_t::HOLD));
+  EXPECT_FALSE(io->supervisor.pop(s));
+  EXPECT_EQ(lcm->counters().rejected.load(), 2);
+}
+
+TEST_F(Io, LockstepTicksAdvanceTheClockInOrder) {
+  uvms_msgs::lockstep_t m{};
+  m.seq = 1;
+  m.t = 0.01;
+  auto b1 = encode(m);
+  m.seq = 2;
+  m.t = 0.02;
+  auto b2 = encode(m);
+  lcm->handleRaw("UVMS_CLOCK", b1.data(), b1.size());
+  lcm->handleRaw("UVMS_CLOCK", b2.data(), b2.size());
+  lcm->handleRaw("UVMS_CLOCK", b1.data(), b1.size());  // replayed: rejected, time stays
+  EXPECT_DOUBLE_EQ(lockstep.now(), 0.02);
+  EXPECT_EQ(lcm->counters().rejected.load(), 1);
+  LockstepAck a;
+  ASSERT_TRUE(lcm->ticks().pop(a));
+  EXPECT_EQ(a.seq, 1);
+  ASSERT_TRUE(lcm->ticks().pop(a));
+  EXPECT_EQ(a.seq, 2);
+}
