@@ -9,5 +9,13 @@ configure_file(systemd/uvmsd.service.in ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.servic
 
 install(TARGETS uvmsd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.service DESTINATION lib/systemd/system COMPONENT daemon)
-file(GLOB _uvms_example_configs ${PROJECT_SOURCE_DIR}/config/*.yaml ${PROJECT_SOURCE_DIR}/config/*.urdf)
+# The daemon configuration references the mission, which references the vehicle file and the URDF
+# (relative paths): the set is installed together, as examples and as the unit's configuration.
+set(_cfg ${PROJECT_SOURCE_DIR}/config)
+set(_uvms_example_configs ${_cfg}/uvmsd_single.yaml ${_cfg}/uvmsd_hil.yaml ${_cfg}/mission_single.yaml
+    ${_cfg}/vehicle_single.yaml ${_cfg}/arm7.urdf)
 install(FILES ${_uvms_example_configs} DESTINATION ${CMAKE_INSTALL_DATADIR}/uvms/examples COMPONENT daemon)
+install(FILES ${_cfg}/mission_single.yaml ${_cfg}/vehicle_single.yaml ${_cfg}/arm7.urdf
+        DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/uvms COMPONENT daemon)
+install(FILES ${_cfg}/uvmsd_single.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/uvms RENAME uvmsd.yaml
+        COMPONENT daemon)

@@ -1,0 +1,243 @@
+"""The HIL test suite, run by run_all.sh on one CAN backend (udpmc in a network namespace, socketcan in
+UML). Each test starts uvmsd against the simulated drives and vehicle (uvms.hil.runner) and prints
+    HIL PASS|FAIL <backend> <test> <figures>
+then a summary line "HIL SUITE <backend> passed=N failed=M". Exit status 1 on any failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "python"))
+
+from uvms.hil.runner import HilRunner  # noqa: E402
+from uvms_msgs import fault_report_t, supervisor_command_t  # noqa: E402
+
+RESULTS: list[tuple[str, bool, str]] = []
+
+
+class Check(Exception):
+    pass
+
+
+def expect(cond: bool, what: str) -> None:
+    if not cond:
+        raise Check(what)
+
+
+def joint_commands(r: HilRunner) -> np.ndarray:
+    return np.asarray(r.drives.joint_targets(), dtype=float)
+
+
+def to_run(r: HilRunner, max_s: float = 10.0) -> None:
+    ok = r.run_until(lambda: r.mode == "RUN", max_s)
+    expect(
+        ok,
+        f"daemon did not reach RUN within {max_s} s (mode {r.mode}, "
+        f"hold '{r.status.hold_reason if r.status else ''}')",
+    )
+
+
+def cycles_until(r: HilRunner, pred, limit: int) -> int:
+    for i in range(1, limit + 1):
+        r.step()
+        if pred():
+            return i
+    return -1
+
+
+def faults_with(r: HilRunner, code: int, active: bool | None = True):
+    return [f for f in r.faults if f.code == code and (active is None or f.active == active)]
+
+
+# ---------------------------------------------------------------- tests
+def test_mission(r: HilRunner, args) -> str:
+    res = r.run_mission(max_seconds=args.mission_time)
+    info = (
+        f"reached={res.reached} final_position_error_m={res.final_position_error_m:.4f} "
+        f"final_orientation_error_rad={res.final_orientation_error_rad:.4f} "
+        f"daemon_position_error_m={res.daemon_position_error_m:.4f} time_to_goal_s={res.time_to_goal_s} "
+        f"sim_s={res.sim_time_s:.1f} wall_s={res.wall_time_s:.1f} steps={res.steps} "
+        f"modes={'>'.join(res.modes)}"
+    )
+    if args.out:
+        (Path(args.out) / "mission.json").write_text(json.dumps(res.__dict__, indent=2, default=str))
+    expect(res.reached, "goal not reached within 2 cm / 0.02 rad: " + info)
+    expect(res.final_position_error_m <= 0.02 and res.final_orientation_error_rad <= 0.02, info)
+    expect(r.status.deadline_misses == 0, f"{r.status.deadline_misses} deadline misses in lockstep")
+    expect(not faults_with(r, fault_report_t.HEARTBEAT_LOST), "heartbeat lost during the mission")
+    return info
+
+
+def _drive_fault(r: HilRunner, inject, code: int, name: str) -> str:
+    to_run(r)
+    r.run_for(1.0)
+    expect(np.linalg.norm(joint_commands(r)) > 0, "no joint motion before the fault")
+    t0 = r.t
+    inject()
+    # Detection (heartbeat: after its timeout) then all joint commands zero and the vehicle on hold
+    # within three cycles of the daemon noticing.
+    n = cycles_until(r, lambda: bool(faults_with(r, code)), 100)
+    expect(n > 0, f"{name}: no fault report")
+    f = faults_with(r, code)[0]
+    detect_cycle = r.seq
+    m = cycles_until(r, lambda: r.mode == "FAULT" and np.all(joint_commands(r) == 0), 10)
+    expect(m >= 0, f"{name}: joints not zeroed / no FAULT")
+    cycles = (r.seq - detect_cycle) + 1  # the report itself was in the cycle before
+    zero_at = r.t
+    expect(cycles <= 3, f"{name}: zero joint commands {cycles} cycles after detection (> 3)")
+    r.run_for(1.0)
+    expect(r.mode == "FAULT" and np.all(joint_commands(r) == 0), f"{name}: fault not latched")
+    return (
+        f"report node={f.node_id} detail={f.detail} t_inject={t0:.2f} t_report={f.t:.2f} "
+        f"cycles_to_safe={cycles} t_safe={zero_at:.2f}"
+    )
+
+
+def test_fault_emcy(r, args):
+    node = r.joint_axes[2]["node_id"]
+    info = _drive_fault(r, lambda: r.drives.inject_emcy(node, 0x8611), fault_report_t.EMCY, "EMCY")
+    # Recovery: clear the drive fault, RESET_FAULTS from the supervisor, then RUN again.
+    r.drives.clear_fault(node)
+    r.supervisor_command = supervisor_command_t.RESET_FAULTS
+    ok = r.run_until(lambda: r.mode == "HOLD", 3.0)
+    expect(ok, f"no HOLD after RESET_FAULTS (mode {r.mode})")
+    r.supervisor_command = supervisor_command_t.RUN
+    expect(r.run_until(lambda: r.mode == "RUN", 3.0), "no RUN after the reset")
+    return info + " recovered=1"
+
+
+def test_fault_heartbeat(r, args):
+    node = r.joint_axes[4]["node_id"]
+    return _drive_fault(r, lambda: r.drives.stop_heartbeat(node), fault_report_t.HEARTBEAT_LOST, "heartbeat")
+
+
+def test_navigation_stale(r, args):
+    to_run(r)
+    r.run_for(0.5)
+    r.nav_enabled = False
+    t0 = r.t
+    ok = r.run_until(lambda: r.mode == "HOLD", 2.0)
+    expect(ok, "no HOLD after navigation stopped")
+    dt_hold = r.t - t0
+    expect(r.status.hold_reason == "navigation stale", f"hold reason '{r.status.hold_reason}'")
+    r.run_for(0.05)
+    expect(np.all(joint_commands(r) == 0), "joint commands not zero in HOLD")
+    expect(bool(faults_with(r, fault_report_t.NAV_STALE)), "no NAV_STALE report")
+    r.nav_enabled = True
+    expect(r.run_until(lambda: r.mode == "RUN", 1.0), "no RUN after navigation resumed")
+    return f"hold_after_s={dt_hold:.2f} (timeout 0.5)"
+
+
+def test_supervisor_silent(r, args):
+    to_run(r)
+    r.supervisor_enabled = False
+    t0 = r.t
+    ok = r.run_until(lambda: r.mode == "HOLD", 4.0)
+    expect(ok, "no HOLD with a silent supervisor")
+    expect(r.status.hold_reason == "supervisor silent", f"hold reason '{r.status.hold_reason}'")
+    r.run_for(0.05)
+    expect(np.all(joint_commands(r) == 0), "joint commands not zero in HOLD")
+    return f"hold_after_s={r.t - t0:.2f} (timeout 2.0)"
+
+
+def test_invalid_feedback(r, args):
+    to_run(r)
+    node = r.joint_axes[1]["node_id"]
+    r.drives.corrupt_position(node, 2**30)  # far outside the joint range
+    n = cycles_until(r, lambda: r.mode == "HOLD" and np.all(joint_commands(r) == 0), 10)
+    expect(0 < n <= 3, f"safe output after {n} cycles")
+    expect(r.status.hold_reason == "invalid feedback", f"hold reason '{r.status.hold_reason}'")
+    expect(bool(faults_with(r, fault_report_t.FEEDBACK_INVALID)), "no FEEDBACK_INVALID report")
+    r.drives.corrupt_position(node, None)
+    expect(r.run_until(lambda: r.mode == "RUN", 1.0), "no RUN after the feedback recovered")
+    return f"cycles_to_safe={n}"
+
+
+def test_malformed_lcm(r, args):
+    to_run(r)
+    rng = np.random.default_rng(7)
+    before = r.status.lcm_rejected
+    for i in range(300):
+        junk = rng.integers(0, 256, size=int(rng.integers(0, 200)), dtype=np.uint8).tobytes()
+        r.lc.publish([r.ch["navigation"], r.ch["supervisor"], r.ch["clock"]][i % 3], junk)
+    r.run_for(0.5)
+    expect(r.proc.poll() is None, "uvmsd died")
+    rejected = r.status.lcm_rejected - before
+    expect(rejected >= 290, f"only {rejected} of 300 malformed messages counted as rejected")
+    expect(r.mode == "RUN", f"mode {r.mode} after malformed messages")
+    return f"rejected={rejected}"
+
+
+def test_bus_errors(r, args):
+    to_run(r)
+    before = (r.status.can_rx_malformed, r.status.can_rx_overruns, r.status.can_error_frames)
+    injected = r.drives.inject_bus_garbage()
+    r.run_for(0.3)
+    after = (r.status.can_rx_malformed, r.status.can_rx_overruns, r.status.can_error_frames)
+    counted = sum(after) - sum(before)
+    expect(counted > 0, f"bus errors not counted (injected {injected}, counters {before} -> {after})")
+    expect(bool(faults_with(r, fault_report_t.BUS_ERROR, active=None)), "no BUS_ERROR report")
+    expect(r.proc.poll() is None, "uvmsd died")
+    return f"injected={injected} counted={counted} malformed/overruns/error_frames={after}"
+
+
+TESTS = {
+    "mission": test_mission,
+    "fault_emcy": test_fault_emcy,
+    "fault_heartbeat": test_fault_heartbeat,
+    "navigation_stale": test_navigation_stale,
+    "supervisor_silent": test_supervisor_silent,
+    "invalid_feedback": test_invalid_feedback,
+    "malformed_lcm": test_malformed_lcm,
+    "bus_errors": test_bus_errors,
+}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--backend", choices=["udpmc", "socketcan"], required=True)
+    ap.add_argument("--uvmsd", required=True)
+    ap.add_argument("--out", default="")
+    ap.add_argument("--only", default="", help="comma-separated test names")
+    ap.add_argument("--mission-time", type=float, default=200.0)
+    args = ap.parse_args()
+    names = [n for n in TESTS if not args.only or n in args.only.split(",")]
+    passed = failed = 0
+    for name in names:
+        out = Path(args.out) / name if args.out else None
+        if out:
+            out.mkdir(parents=True, exist_ok=True)
+        w0 = time.monotonic()
+        r = HilRunner(backend=args.backend, uvmsd=args.uvmsd, log_dir=out)
+        try:
+            r.start()
+            info = TESTS[name](r, args)
+            ok = True
+        except Exception as e:  # noqa: BLE001 - every failure is reported as a FAIL line
+            info = f"{type(e).__name__}: {e}"
+            if not isinstance(e, Check):
+                traceback.print_exc(file=sys.stderr)
+            ok = False
+        finally:
+            rc = r.stop()
+        if ok and rc not in (0, None):
+            ok, info = False, f"uvmsd exit status {rc}; " + info
+        wall = time.monotonic() - w0
+        print(f"HIL {'PASS' if ok else 'FAIL'} {args.backend} {name} {info} wall={wall:.1f}s", flush=True)
+        passed += ok
+        failed += not ok
+    print(f"HIL SUITE {args.backend} passed={passed} failed={failed}", flush=True)
+    return 0 if failed == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
