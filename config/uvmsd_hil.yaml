@@ -18,7 +18,7 @@ clock:
 
 lcm:
   url: "udpm://239.255.76.67:7667?ttl=0"
-  status_rate_hz: 10                # daemon_status_t
+  status_rate_hz: 100               # daemon_status_t every cycle: the HIL tests watch each cycle
   telemetry_rate_hz: 0              # vehicle_state_t / task_state_t / action_state_t; 0 = every cycle
   publish_tasks: true
   channels:

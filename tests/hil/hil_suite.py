@@ -34,7 +34,9 @@ def expect(cond: bool, what: str) -> None:
 
 
 def joint_commands(r: HilRunner) -> np.ndarray:
-    return np.asarray(r.drives.joint_targets(), dtype=float)
+    """What the joint motors execute: the target velocity of every drive that follows commands (a drive
+    in FAULT or disabled does not move, whatever its last target)."""
+    return np.asarray([d.commanded_velocity if d.following else 0.0 for d in r.drives.joints], dtype=float)
 
 
 def to_run(r: HilRunner, max_s: float = 10.0) -> None:
@@ -166,9 +168,11 @@ def test_malformed_lcm(r, args):
     to_run(r)
     rng = np.random.default_rng(7)
     before = r.status.lcm_rejected
-    for i in range(300):
+    for i in range(300):  # 10 per period, every channel the daemon listens to
         junk = rng.integers(0, 256, size=int(rng.integers(0, 200)), dtype=np.uint8).tobytes()
         r.lc.publish([r.ch["navigation"], r.ch["supervisor"], r.ch["clock"]][i % 3], junk)
+        if i % 10 == 9:
+            r.step()
     r.run_for(0.5)
     expect(r.proc.poll() is None, "uvmsd died")
     rejected = r.status.lcm_rejected - before

@@ -4,7 +4,7 @@
 # line. Real SocketCAN: the vcan module is loaded here and vcan0 created; LCM multicast stays on the
 # guest's loopback (the guest has no other network device).
 export PATH=/usr/sbin:/usr/bin:/sbin:/bin
-export HOME=/tmp PYTHONDONTWRITEBYTECODE=1
+export HOME=/tmp PYTHONDONTWRITEBYTECODE=1 PYTHONPATH="$UVMS_PYTHONPATH"
 mount -t proc proc /proc 2>/dev/null
 mount -t sysfs sys /sys 2>/dev/null
 mount -t tmpfs tmp /tmp 2>/dev/null
