@@ -19,7 +19,7 @@ clock:
 lcm:
   url: "udpm://239.255.76.67:7667?ttl=0"
   status_rate_hz: 100               # daemon_status_t every cycle: the HIL tests watch each cycle
-  telemetry_rate_hz: 0              # vehicle_state_t / task_state_t / action_state_t; 0 = every cycle
+  telemetry_rate_hz: 20             # vehicle_state_t / task_state_t / action_state_t (HIL: 20 Hz keeps runs fast)
   publish_tasks: true
   channels:
     supervisor: UVMS_SUPERVISOR     # supervisor_command_t in (also the supervisor heartbeat)

@@ -1,7 +1,7 @@
 #!/bin/sh
 # PID 1 of the user-mode Linux guest that runs the SocketCAN variant of the HIL suite (run_all.sh boots
 # it). The host root is mounted read-only through hostfs; UVMS_* variables come from the kernel command
-# line. Real SocketCAN: the vcan module is loaded here and vcan0 created; LCM multicast stays on the
+# line (suite arguments with '+' for spaces, the kernel command line has no quoting). Real SocketCAN: the vcan module is loaded here and vcan0 created; LCM multicast stays on the
 # guest's loopback (the guest has no other network device).
 export PATH=/usr/sbin:/usr/bin:/sbin:/bin
 export HOME=/tmp PYTHONDONTWRITEBYTECODE=1 PYTHONPATH="$UVMS_PYTHONPATH"
@@ -25,5 +25,5 @@ ip link set vcan0 txqueuelen 1000 up || finish 93
 ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo || finish 94
 mkdir -p /tmp/out
 if [ -n "$UVMS_OUT" ]; then mount -t hostfs none /tmp/out -o "$UVMS_OUT" || echo "uml: cannot mount $UVMS_OUT"; fi
-"$PY" "$UVMS_ROOT/tests/hil/hil_suite.py" --backend socketcan --uvmsd "$UVMS_UVMSD" --out /tmp/out $UVMS_SUITE_ARGS
+"$PY" "$UVMS_ROOT/tests/hil/hil_suite.py" --backend socketcan --uvmsd "$UVMS_UVMSD" --out /tmp/out $(printf '%s' "$UVMS_SUITE_ARGS" | tr '+' ' ')
 finish $?
