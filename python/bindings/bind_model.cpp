@@ -8,9 +8,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "uvms/control/controller.hpp"
+#include "uvms/icat/hierarchy.hpp"
 #include "uvms/model/lie.hpp"
 #include "uvms/model/urdf_chain.hpp"
 #include "uvms/model/uvms_model.hpp"
+#include "uvms/tasks/registry.hpp"
 
 namespace py = pybind11;
 
@@ -262,8 +265,194 @@ void bindModelKinematics(py::module_& m) {
         "[p_t(a) - p_t(b); rho(R_t(b), R_t(a))] for a two-arm model");
 }
 
+// ---------------------------------------------------------------------------------------------------
+// Tasks and controller (engineer T): uvms._core.model.Controller, task_types().
+namespace {
+
+py::dict taskDict(const control::Controller& c, int i) {
+  const tasks::Task& t = c.task(i);
+  const tasks::TaskOutput& o = c.taskOutput(i);
+  py::dict d;
+  d["name"] = t.name();
+  d["type"] = t.type();
+  d["kind"] = t.kind() == tasks::TaskKind::Equality ? "equality" : "inequality";
+  d["level"] = c.levelName(c.taskLevel(i));
+  d["rows"] = t.rows();
+  d["J"] = Matrix(o.J);
+  d["activation"] = Vector(o.activation);
+  d["reference"] = Vector(o.reference);
+  d["value"] = Vector(o.value);
+  d["error"] = Vector(o.error);
+  d["mask"] = Vector(t.mask());
+  d["transition"] = c.levelTransition()(c.taskLevel(i));
+  return d;
+}
+
+int taskIndexOf(const control::Controller& c, const py::object& key) {
+  if (py::isinstance<py::str>(key)) {
+    const std::string n = key.cast<std::string>();
+    const int i = c.taskIndex(n);
+    if (i < 0) throw py::key_error("unknown task '" + n + "'");
+    return i;
+  }
+  const int i = key.cast<int>();
+  if (i < 0 || i >= c.numTasks()) throw py::index_error("task index out of range");
+  return i;
+}
+
+int actionIndexOf(const control::Controller& c, const py::object& key) {
+  if (py::isinstance<py::str>(key)) {
+    const std::string n = key.cast<std::string>();
+    const int i = c.actionIndex(n);
+    if (i < 0) throw py::key_error("unknown action '" + n + "'");
+    return i;
+  }
+  return key.cast<int>();
+}
+
+}  // namespace
+
+void bindController(py::module_& m) {
+  m.def(
+      "task_types", [] { return tasks::TaskRegistry::builtin().types(); },
+      "Task types known to the registry (the 'type' key of a mission's tasks)");
+
+  py::class_<control::Controller>(m, "Controller",
+                                  "Task-priority controller of one UVMS built from a mission YAML "
+                                  "(model, tasks, iCAT levels, actions, phase switch)")
+      .def(py::init([](const std::string& file) {
+             return translateConfigErrors([&] { return std::make_unique<control::Controller>(file); });
+           }),
+           py::arg("mission_file"), "Load a mission YAML; configuration errors raise ValueError")
+      .def_property_readonly("mission_file", &control::Controller::missionFile)
+      .def_property_readonly("dof", &control::Controller::dof)
+      .def_property_readonly("model", &control::Controller::model,
+                             py::return_value_policy::reference_internal)
+      .def_property_readonly("data", &control::Controller::data, py::return_value_policy::reference_internal,
+                             "Kinematics of the last cycle (tool Jacobians J, S, poses)")
+      .def("start_state", [](const control::Controller& c) { return UvmsState(c.startState()); })
+      .def_property_readonly("default_goal",
+                             [](const control::Controller& c) { return toMatrix(c.defaultGoal()); })
+      .def_property(
+          "goal", [](const control::Controller& c) { return toMatrix(c.context().wTg); },
+          [](control::Controller& c, const Matrix4& M) { c.setGoal(toIsometry(M, "goal")); },
+          "Goal frame of the object (4x4, world NED)")
+      .def(
+          "set_partner_positions",
+          [](control::Controller& c, const std::vector<Vector3>& p) {
+            checkStatus(c.setPartnerPositions(p.data(), static_cast<int>(p.size())), "set_partner_positions");
+          },
+          py::arg("positions"), "World positions of the partner vehicles (vehicle-vehicle distance task)")
+      .def(
+          "update",
+          [](control::Controller& c, double t, const UvmsState& s) {
+            return std::string(toString(c.update(t, s)));
+          },
+          py::arg("t"), py::arg("state"),
+          "One cycle at time t: kinematics, tasks, phase switch, solve. Returns the status name ('ok' or the "
+          "error; ydot is zero then). The result is in .ydot")
+      .def(
+          "prepare",
+          [](control::Controller& c, double t, const UvmsState& s) {
+            return std::string(toString(c.prepare(t, s)));
+          },
+          py::arg("t"), py::arg("state"), "Kinematics, tasks, levels and transitions without the solve")
+      .def("solve", [](control::Controller& c) { return std::string(toString(c.solve())); })
+      .def_property_readonly(
+          "ydot", [](const control::Controller& c) { return Vector(c.ydot()); },
+          "[qdot; nu; omega] of the last cycle")
+      .def_property_readonly(
+          "status", [](const control::Controller& c) { return std::string(toString(c.lastStatus())); })
+      .def_property_readonly("task_names",
+                             [](const control::Controller& c) {
+                               std::vector<std::string> n;
+                               for (int i = 0; i < c.numTasks(); ++i) n.push_back(c.task(i).name());
+                               return n;
+                             })
+      .def_property_readonly("level_names",
+                             [](const control::Controller& c) {
+                               std::vector<std::string> n;
+                               for (int k = 0; k < c.numLevels(); ++k) n.push_back(c.levelName(k));
+                               return n;
+                             })
+      .def_property_readonly("action_names",
+                             [](const control::Controller& c) {
+                               std::vector<std::string> n;
+                               for (int a = 0; a < c.numActions(); ++a) n.push_back(c.actionName(a));
+                               return n;
+                             })
+      .def(
+          "task",
+          [](const control::Controller& c, const py::object& key) {
+            return taskDict(c, taskIndexOf(c, key));
+          },
+          py::arg("name_or_index"),
+          "dict: name, type, kind, level, rows, J, activation (internal x mask), reference, value, error, "
+          "mask, "
+          "transition (a_T of its level)")
+      .def(
+          "tasks",
+          [](const control::Controller& c) {
+            py::dict d;
+            for (int i = 0; i < c.numTasks(); ++i) d[py::str(c.task(i).name())] = taskDict(c, i);
+            return d;
+          },
+          "Every task's table, keyed by task name")
+      .def(
+          "level",
+          [](const control::Controller& c, int k) {
+            if (k < 0 || k >= c.numLevels()) throw py::index_error("level index out of range");
+            const auto& L = c.hierarchyData().level[static_cast<std::size_t>(k)];
+            py::dict d;
+            d["name"] = c.levelName(k);
+            d["J"] = Matrix(L.J);
+            d["a"] = Vector(L.a);
+            d["xref"] = Vector(L.xref);
+            d["transition"] = c.levelTransition()(k);
+            return d;
+          },
+          py::arg("index"), "Stacked inputs of level k (J, a, xref) and its a_T")
+      .def(
+          "set_mask",
+          [](control::Controller& c, const py::object& key, const Vector& mask) {
+            checkStatus(c.task(taskIndexOf(c, key)).setMask(mask), "set_mask");
+          },
+          py::arg("task"), py::arg("mask"))
+      .def(
+          "set_action",
+          [](control::Controller& c, const py::object& key, double t, bool transition) {
+            checkStatus(c.setAction(actionIndexOf(c, key), t, transition), "set_action");
+          },
+          py::arg("action"), py::arg("t"), py::arg("transition") = true)
+      .def_property_readonly("current_action",
+                             [](const control::Controller& c) -> py::object {
+                               const int a = c.currentAction();
+                               if (a < 0) return py::none();
+                               return py::str(c.actionName(a));
+                             })
+      .def_property_readonly("last_switch_time", &control::Controller::lastSwitchTime)
+      .def_property_readonly("transition_time", &control::Controller::transitionTime)
+      .def_property_readonly("in_transition", &control::Controller::inTransition)
+      .def_property_readonly("level_transition",
+                             [](const control::Controller& c) { return Vector(c.levelTransition()); })
+      .def_property_readonly(
+          "phase_switch",
+          [](const control::Controller& c) {
+            const control::PhaseSwitchRule& r = c.phaseSwitch();
+            py::dict d;
+            d["enabled"] = r.enabled;
+            d["from"] = r.enabled ? py::object(py::str(c.actionName(r.from_action))) : py::none();
+            d["to"] = r.enabled ? py::object(py::str(c.actionName(r.to_action))) : py::none();
+            d["task"] = r.enabled ? py::object(py::str(c.task(r.task).name())) : py::none();
+            d["position_error_below"] = r.position_error_below;
+            return d;
+          })
+      .def("reset", &control::Controller::reset, "Back to the empty action (start a new run)");
+}
+
 void bindModel(py::module_& m) {
   bindModelKinematics(m);
+  bindController(m);
 }
 
 }  // namespace uvms::python

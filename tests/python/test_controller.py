@@ -70,7 +70,7 @@ def test_goal_mask_action_and_errors(ctrl):
     ctrl.update(0.2, s)
     assert ctrl.current_action == "POSITIONING"
     bad = ctrl.start_state()
-    q = bad.q
+    q = np.array(bad.q)
     q[0] = np.nan
     bad.q = q
     assert ctrl.update(0.3, bad) == "non-finite input"
