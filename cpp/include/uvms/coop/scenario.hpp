@@ -1,0 +1,168 @@
+// N-agent cooperative transport scenario (algorithm.md 8, 9, 10 checks 16-21): N >= 2 single-arm
+// UVMS agents grasp one rigid object and carry it to a goal. Each agent is a CoopAgent with its own
+// model, estimate and hierarchy; they exchange only encoded LCM messages over a link (LCM memq://
+// in this process, or the simulated acoustic channel). The cycle is synchronous, as in the paper:
+// all agents optimise, publish, receive, coordinate, publish their scale factor, receive, finish; then
+// each agent's state is integrated with its own command (kinematic step of section 4).
+//
+// Scenario YAML (config/coop_2.yaml, config/coop_3.yaml document every key):
+//   agent_config: FILE           the agents' controller YAML (relative to the scenario file)
+//   object: NAME                 channel prefix COOP_<NAME>_*
+//   policy: mean|weighted|projected   mu0, mu_length_m, output_scaling, vehicle_velocity_max [6]
+//   optimum: two_run|one_run     how each agent computes xdot_i* (agent.hpp OptimumKind)
+//   dt, duration                 [s]
+//   object_start: {position, rpy_deg}   goal: {position, rpy_deg}
+//   goal_tolerance_m, goal_tolerance_rad
+//   link: {type: memq|acoustic, latency_s, bitrate_bps, loss_probability, seed}
+//   agents: [{id, grasp_yaw_deg}, ...]  agent i grasps the object rotated by grasp_yaw about the
+//           object z axis; its vehicle starts where its arm, at the nominal posture q0, holds it.
+//
+// Outputs: preallocated per-cycle records for every agent, the acceptance metrics, and optionally
+// one LCM log holding every agent's telemetry (UVMS_*_<id>, readable by uvms.summary / uvms.plot)
+// and every exchanged message (COOP_*), in time order.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "uvms/coop/agent.hpp"
+#include "uvms/coop/link.hpp"
+#include "uvms/core/status.hpp"
+#include "uvms/core/types.hpp"
+
+namespace uvms::sim {
+class TelemetryLog;
+}
+
+namespace uvms::coop {
+
+struct ScenarioAgent {
+  int id = 0;
+  double grasp_yaw_deg = 0.0;
+};
+
+struct ScenarioConfig {
+  std::string file;          // the scenario YAML (for messages)
+  std::string agent_config;  // absolute path of the agents' controller YAML
+  std::string object = "OBJ";
+  PolicyParams policy;
+  OptimumKind optimum = OptimumKind::TwoRun;
+  bool output_scaling = true;
+  Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
+  double dt = 0.01;
+  double duration = 150.0;
+  Isometry object_start = Isometry::Identity();
+  Isometry goal = Isometry::Identity();
+  double goal_tolerance_m = 0.01, goal_tolerance_rad = 0.01;
+  std::string link = "memq";  // memq | acoustic
+  AcousticParams acoustic;
+  std::vector<ScenarioAgent> agents;
+};
+
+// Loads and validates a scenario YAML; throws std::invalid_argument "FILE: KEY: problem".
+ScenarioConfig loadScenario(const std::string& path);
+
+// Per-agent records, one column per cycle, preallocated for the whole run.
+struct AgentRecords {
+  int id = 0;
+  Matrix q, qdot;                          // nq x N
+  Matrix vehicle_position;                 // 3 x N
+  Matrix vehicle_velocity;                 // 6 x N (body)
+  Matrix object_position;                  // 3 x N own estimate
+  Matrix position_error;                   // 3 x N  p_g - p_o (own estimate)
+  Matrix orientation_error;                // 3 x N  rho(R_o, R_g)
+  Matrix xstar, xc, realised;              // 6 x N
+  Vector mu, scale, tilt;                  // N
+  Eigen::VectorXi partners_fresh, status;  // N
+};
+
+struct ScenarioMetrics {
+  double max_object_twist_mismatch = 0.0;  // max over steps and pairs |xdot_real,i - xdot_real,j|
+  double max_estimate_drift_m = 0.0;       // max over steps and pairs |p_o,i - p_o,j|
+  double max_estimate_drift_rad = 0.0;     // same for the orientation estimates
+  double min_vehicle_distance_m = 1e300;   // min over steps and pairs of vehicle origin distances
+  double vvd_min_distance_m = 0.0;         // d_m of the vehicle-distance task (0.6 d(0) of the closest pair)
+  double max_tilt_after_2s_rad = 0.0;      // over agents
+  double min_joint_margin_rad = 1e300;     // min over agents, joints and steps to the URDF limits
+  double max_ydot_step = 0.0;              // max over agents and steps |ydot_k+1 - ydot_k|
+  double max_xc_step = 0.0;                // max over steps |xdot_c,k+1 - xdot_c,k| (agent 0)
+  double max_halves_mismatch = 0.0;        // projected policy: max |xt_i - xt_j| of the agents' halves
+  double min_scale = 1.0;                  // smallest common scale factor applied
+  int failed_cycles = 0;                   // cycles in which some agent returned an error
+};
+
+struct ScenarioOptions {
+  std::string log_path;  // one LCM log of all agents and every exchanged message; empty = none
+  // Overrides (< 0 / empty: keep the YAML's)
+  int agents = -1;  // use the first N agents of the file
+  std::string policy;
+  std::string optimum;  // two_run | one_run
+  double dt = -1.0, duration = -1.0;
+  bool has_goal = false;
+  Isometry goal = Isometry::Identity();
+};
+
+class CoopScenario {
+ public:
+  CoopScenario(const ScenarioConfig& cfg, const ScenarioOptions& opt = {});
+  ~CoopScenario();
+  CoopScenario(const CoopScenario&) = delete;
+  CoopScenario& operator=(const CoopScenario&) = delete;
+
+  // One synchronous cycle of every agent. InvalidArgument when the run is finished; otherwise the
+  // first non-Ok agent status (the run goes on with that agent's zero command).
+  Status step() noexcept;
+  int run(int max_steps = -1) noexcept;
+  // Flushes and merges the log (end of run; allocates). Called by the destructor if not done.
+  void finishLog();
+
+  bool done() const noexcept { return k_ >= total_; }
+  int stepsDone() const noexcept { return k_; }
+  int totalSteps() const noexcept { return total_; }
+  double dt() const noexcept { return cfg_.dt; }
+  const ScenarioConfig& config() const noexcept { return cfg_; }
+  int numAgents() const noexcept { return static_cast<int>(agents_.size()); }
+  const CoopAgent& agent(int i) const noexcept { return *agents_[static_cast<std::size_t>(i)]; }
+  CoopAgent& agent(int i) noexcept { return *agents_[static_cast<std::size_t>(i)]; }
+  const UvmsState& state(int i) const noexcept { return states_[static_cast<std::size_t>(i)]; }
+  const AgentRecords& records(int i) const noexcept { return rec_[static_cast<std::size_t>(i)]; }
+  const Vector& time() const noexcept { return t_; }
+  const ScenarioMetrics& metrics() const noexcept { return met_; }
+  const Isometry& goal() const noexcept { return goal_; }
+  const Isometry& objectStart() const noexcept { return cfg_.object_start; }
+  double tiltBound() const noexcept { return tiltMax_; }
+  const Link& link(int i) const noexcept { return *links_[static_cast<std::size_t>(i)]; }
+  // Bytes of one exchange message of the configured policy (62 / 70 / 238) and of the scale message.
+  int bytesPerExchangeMessage() const noexcept { return encodedSize(cfg_.policy.kind); }
+  int64_t exchangeMessagesLogged() const noexcept { return exLogged_; }
+
+ private:
+  void logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept;
+  void record(Status s) noexcept;
+  void logCycle() noexcept;
+
+  ScenarioConfig cfg_;
+  ScenarioOptions opt_;
+  Isometry goal_ = Isometry::Identity();
+  std::vector<std::unique_ptr<CoopAgent>> agents_;
+  std::vector<UvmsState> states_;
+  std::unique_ptr<LcmBus> bus_;
+  std::unique_ptr<AcousticMedium> medium_;
+  std::vector<std::unique_ptr<Link>> links_;
+  std::vector<AgentRecords> rec_;
+  std::vector<std::unique_ptr<sim::TelemetryLog>> tlogs_;
+  std::vector<std::string> tlogPaths_;
+  void* exLog_ = nullptr;  // lcm_eventlog_t of the exchanged messages
+  std::string exLogPath_;
+  int64_t exLogged_ = 0;
+  bool logFinished_ = false;
+  Vector t_;
+  ScenarioMetrics met_;
+  double tiltMax_ = 0.0;
+  int total_ = 0, k_ = 0;
+  std::vector<Vector3> partnerPos_;
+  std::vector<Vector> prevYdot_;
+  Vector6 prevXc_ = Vector6::Zero();
+};
+
+}  // namespace uvms::coop

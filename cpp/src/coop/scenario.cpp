@@ -1,0 +1,510 @@
+#include "uvms/coop/scenario.hpp"
+
+#include <lcm/eventlog.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+#include "uvms/model/lie.hpp"
+#include "uvms/sim/mission.hpp"
+#include "uvms/sim/telemetry.hpp"
+#include "uvms/tasks/config.hpp"
+
+namespace uvms::coop {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string resolve(const std::string& base, const std::string& rel) {
+  namespace fs = std::filesystem;
+  fs::path p(rel);
+  if (p.is_absolute()) return p.string();
+  return (fs::path(base).parent_path() / p).lexically_normal().string();
+}
+
+Matrix3 rotZ(double a) {
+  Matrix3 R;
+  R << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
+  return R;
+}
+
+// A task parameter of the agents' YAML (first task of the given type), or def.
+double agentTaskParam(const std::string& file, const std::string& type, const std::string& key, double def) {
+  try {
+    YAML::Node root = YAML::LoadFile(file);
+    if (root["tasks"] && root["tasks"].IsSequence())
+      for (const auto& t : root["tasks"])
+        if (t["type"] && t["type"].as<std::string>() == type && t[key]) return t[key].as<double>();
+  } catch (const YAML::Exception&) {
+  }
+  return def;
+}
+
+}  // namespace
+
+ScenarioConfig loadScenario(const std::string& path) {
+  using tasks::ConfigMap;
+  ConfigMap root(tasks::loadYamlFile(path), path, "");
+  ScenarioConfig c;
+  c.file = path;
+  c.agent_config = resolve(path, root.requireString("agent_config"));
+  if (!std::filesystem::exists(c.agent_config))
+    root.fail("agent_config", "file '" + c.agent_config + "' does not exist");
+  c.object = root.getString("object", "OBJ");
+  const std::string pol = root.getString("policy", "weighted");
+  try {
+    c.policy.kind = parsePolicy(pol);
+  } catch (const std::invalid_argument& e) {
+    root.fail("policy", e.what());
+  }
+  c.policy.mu0 = root.getDouble("mu0", 1e-3);
+  root.checkPositive("mu0", c.policy.mu0);
+  c.policy.mu_length_m = root.getDouble("mu_length_m", 0.0);
+  root.checkNonNegative("mu_length_m", c.policy.mu_length_m);
+  const std::string opt = root.getString("optimum", "two_run");
+  if (opt == "two_run")
+    c.optimum = OptimumKind::TwoRun;
+  else if (opt == "one_run")
+    c.optimum = OptimumKind::OneRun;
+  else
+    root.fail("optimum", "must be two_run or one_run (got '" + opt + "')");
+  c.output_scaling = root.getBool("output_scaling", true);
+  const Vector vmax = root.getVector("vehicle_velocity_max", 6, c.vehicle_velocity_max);
+  for (int i = 0; i < 6; ++i)
+    if (!(vmax(i) > 0.0) || !std::isfinite(vmax(i)))
+      root.fail("vehicle_velocity_max", "every entry must be > 0");
+  c.vehicle_velocity_max = vmax;
+  c.dt = root.getDouble("dt", 0.01);
+  root.checkPositive("dt", c.dt);
+  c.duration = root.getDouble("duration", 150.0);
+  root.checkPositive("duration", c.duration);
+  c.object_start = root.getPose("object_start", Isometry::Identity());
+  c.goal = root.getPose("goal", Isometry::Identity());
+  c.goal_tolerance_m = root.getDouble("goal_tolerance_m", 0.01);
+  root.checkPositive("goal_tolerance_m", c.goal_tolerance_m);
+  c.goal_tolerance_rad = root.getDouble("goal_tolerance_rad", 0.01);
+  root.checkPositive("goal_tolerance_rad", c.goal_tolerance_rad);
+  if (root.has("link")) {
+    ConfigMap l = root.child("link");
+    c.link = l.getString("type", "memq");
+    if (c.link != "memq" && c.link != "acoustic")
+      l.fail("type", "must be memq or acoustic (got '" + c.link + "')");
+    c.acoustic.latency_s = l.getDouble("latency_s", 0.0);
+    l.checkNonNegative("latency_s", c.acoustic.latency_s);
+    c.acoustic.bitrate_bps = l.getDouble("bitrate_bps", 0.0);
+    l.checkNonNegative("bitrate_bps", c.acoustic.bitrate_bps);
+    c.acoustic.loss_probability = l.getDouble("loss_probability", 0.0);
+    if (!(c.acoustic.loss_probability >= 0.0 && c.acoustic.loss_probability < 1.0))
+      l.fail("loss_probability", "must be in [0, 1)");
+    c.acoustic.seed = static_cast<uint64_t>(l.getInt("seed", 1));
+    l.finish();
+  }
+  auto list = root.childList("agents");
+  if (list.size() < 2) root.fail("agents", "at least two agents are needed");
+  if (static_cast<int>(list.size()) > kMaxAgents)
+    root.fail("agents", "at most " + std::to_string(kMaxAgents) + " agents");
+  for (auto& a : list) {
+    ScenarioAgent sa;
+    sa.id = a.requireInt("id");
+    if (sa.id < 0 || sa.id > 32767) a.fail("id", "must be in 0..32767");
+    for (const auto& o : c.agents)
+      if (o.id == sa.id) a.fail("id", "duplicate agent id " + std::to_string(sa.id));
+    sa.grasp_yaw_deg = a.getDouble("grasp_yaw_deg", 0.0);
+    a.finish();
+    c.agents.push_back(sa);
+  }
+  root.finish();
+  return c;
+}
+
+CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& opt) : cfg_(cfgIn), opt_(opt) {
+  const std::string where = "coop scenario '" + cfg_.file + "': ";
+  if (opt.agents >= 0) {
+    if (opt.agents < 2 || opt.agents > static_cast<int>(cfg_.agents.size()))
+      throw std::invalid_argument(where + "agents: " + std::to_string(opt.agents) +
+                                  " requested, the file defines " + std::to_string(cfg_.agents.size()) +
+                                  " (at least 2)");
+    cfg_.agents.resize(static_cast<std::size_t>(opt.agents));
+  }
+  if (!opt.policy.empty()) cfg_.policy.kind = parsePolicy(opt.policy);
+  if (!opt.optimum.empty()) {
+    if (opt.optimum == "two_run")
+      cfg_.optimum = OptimumKind::TwoRun;
+    else if (opt.optimum == "one_run")
+      cfg_.optimum = OptimumKind::OneRun;
+    else
+      throw std::invalid_argument(where + "optimum must be two_run or one_run (got '" + opt.optimum + "')");
+  }
+  if (opt.dt > 0.0) cfg_.dt = opt.dt;
+  if (opt.duration > 0.0) cfg_.duration = opt.duration;
+  if (!(std::isfinite(cfg_.dt) && cfg_.dt > 0.0 && std::isfinite(cfg_.duration) && cfg_.duration > 0.0))
+    throw std::invalid_argument(where + "dt and duration must be finite and > 0");
+  goal_ = opt.has_goal ? opt.goal : cfg_.goal;
+  if (!goal_.matrix().allFinite()) throw std::invalid_argument(where + "goal is not finite");
+  total_ = static_cast<int>(std::llround(cfg_.duration / cfg_.dt));
+  if (total_ < 1) throw std::invalid_argument(where + "duration shorter than one cycle");
+  if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
+  const int N = static_cast<int>(cfg_.agents.size());
+
+  // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
+  // at the object start pose rotated by grasp_yaw about the object z axis.
+  for (int i = 0; i < N; ++i) {
+    AgentConfig ac;
+    ac.mission_file = cfg_.agent_config;
+    ac.id = cfg_.agents[static_cast<std::size_t>(i)].id;
+    for (int j = 0; j < N; ++j)
+      if (j != i) ac.partners.push_back(cfg_.agents[static_cast<std::size_t>(j)].id);
+    ac.object = cfg_.object;
+    ac.policy = cfg_.policy;
+    ac.output_scaling = cfg_.output_scaling;
+    ac.optimum = cfg_.optimum;
+    ac.vehicle_velocity_max = cfg_.vehicle_velocity_max;
+    ac.has_goal = true;
+    ac.goal = goal_;
+    const Matrix3 Rgrasp = rotZ(cfg_.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * kPi / 180.0);
+    ac.tool_to_object = Isometry::Identity();
+    ac.tool_to_object.linear() = Rgrasp.transpose();
+    agents_.push_back(std::make_unique<CoopAgent>(ac));
+    const UvmsModel& m = agents_.back()->model();
+    UvmsState s(m);
+    s.q = m.q0();
+    s.wTv = Isometry::Identity();
+    UvmsData d(m);
+    if (!ok(updateKinematics(m, s, d)))
+      throw std::invalid_argument(where + "cannot evaluate the kinematics at the nominal posture");
+    const Isometry vTo = d.arm[0].wTt;  // with wTv = I
+    Isometry grasp = cfg_.object_start;
+    grasp.linear() = cfg_.object_start.linear() * Rgrasp;
+    s.wTv = grasp * vTo.inverse();
+    s.wTv.linear() = orthonormalize(s.wTv.linear());
+    states_.push_back(s);
+  }
+  // Bounds for the metrics (from the agents' YAML, as the tasks use them).
+  tiltMax_ = agentTaskParam(cfg_.agent_config, "horizontal_attitude", "max", 0.2);
+  double d0 = 1e300;
+  for (int i = 0; i < N; ++i)
+    for (int j = i + 1; j < N; ++j)
+      d0 = std::min(d0, (states_[static_cast<std::size_t>(i)].wTv.translation() -
+                         states_[static_cast<std::size_t>(j)].wTv.translation())
+                            .norm());
+  const double dmin = agentTaskParam(cfg_.agent_config, "vehicle_distance", "min", 0.0);
+  met_.vvd_min_distance_m =
+      dmin > 0.0 ? dmin : agentTaskParam(cfg_.agent_config, "vehicle_distance", "min_ratio", 0.6) * d0;
+
+  // Links: bytes only.
+  if (cfg_.link == "memq") {
+    bus_ = std::make_unique<LcmBus>("memq://");
+    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<LcmLink>(*bus_, 64 * kMaxAgents));
+  } else {
+    medium_ = std::make_unique<AcousticMedium>(cfg_.acoustic);
+    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<AcousticLink>(*medium_));
+  }
+
+  // Records.
+  t_ = Vector::Zero(total_);
+  rec_.resize(static_cast<std::size_t>(N));
+  prevYdot_.resize(static_cast<std::size_t>(N));
+  for (int i = 0; i < N; ++i) {
+    AgentRecords& r = rec_[static_cast<std::size_t>(i)];
+    const int nq = agents_[static_cast<std::size_t>(i)]->model().nq();
+    r.id = agents_[static_cast<std::size_t>(i)]->id();
+    r.q.setZero(nq, total_);
+    r.qdot.setZero(nq, total_);
+    r.vehicle_position.setZero(3, total_);
+    r.vehicle_velocity.setZero(6, total_);
+    r.object_position.setZero(3, total_);
+    r.position_error.setZero(3, total_);
+    r.orientation_error.setZero(3, total_);
+    r.xstar.setZero(6, total_);
+    r.xc.setZero(6, total_);
+    r.realised.setZero(6, total_);
+    r.mu.setZero(total_);
+    r.scale.setZero(total_);
+    r.tilt.setZero(total_);
+    r.partners_fresh.setZero(total_);
+    r.status.setZero(total_);
+    prevYdot_[static_cast<std::size_t>(i)] =
+        Vector::Zero(agents_[static_cast<std::size_t>(i)]->model().dof());
+  }
+  partnerPos_.resize(static_cast<std::size_t>(kMaxAgents));
+
+  // Logs: one telemetry log per agent and one of the exchanged messages while running, merged into
+  // log_path (time order) by finishLog().
+  if (!opt_.log_path.empty()) {
+    for (int i = 0; i < N; ++i) {
+      const CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+      const control::Controller& c = a.controller();
+      sim::TelemetryLayout lay;
+      lay.agentId = a.id();
+      lay.channelSuffix = true;
+      lay.armDof.push_back(a.model().arm(0).joints);
+      lay.toolEstimates = 0;
+      for (int k = 0; k < c.numLevels(); ++k) lay.levels.push_back(c.levelName(k));
+      for (int k = 0; k < c.numTasks(); ++k)
+        lay.tasks.push_back(
+            {c.task(k).name(), c.task(k).type(), c.levelName(c.taskLevel(k)), c.task(k).rows()});
+      const std::string p = opt_.log_path + ".agent" + std::to_string(a.id()) + ".part";
+      tlogPaths_.push_back(p);
+      tlogs_.push_back(std::make_unique<sim::TelemetryLog>(p, lay));
+      auto& m = tlogs_.back()->mission;
+      m.scenario = "coop";
+      m.config_file = cfg_.file;
+      m.dt = cfg_.dt;
+      m.duration = cfg_.duration;
+      sim::toPose(goal_, m.goal);
+      sim::toPose(cfg_.object_start, m.start_tool_pose);
+      m.goal_tolerance_m = cfg_.goal_tolerance_m;
+      m.goal_tolerance_rad = cfg_.goal_tolerance_rad;
+      m.tilt_max_rad = tiltMax_;
+      const UvmsModel& model = a.model();
+      const Vector qmin = model.qMin(), qmax = model.qMax(), vm = model.qdotMax();
+      for (int j = 0; j < model.nq(); ++j) {
+        m.joint_names[static_cast<std::size_t>(j)] = model.arm(0).joint_names[static_cast<std::size_t>(j)];
+        m.q_min[static_cast<std::size_t>(j)] = qmin(j);
+        m.q_max[static_cast<std::size_t>(j)] = qmax(j);
+        m.qdot_max[static_cast<std::size_t>(j)] = vm(j);
+      }
+      for (int k = 0; k < c.numActions(); ++k) m.action_names.push_back(c.actionName(k));
+      if (!ok(tlogs_.back()->writeMission(0))) throw std::runtime_error(where + "cannot write the log " + p);
+      tlogs_.back()->action.transition_enabled = true;
+      tlogs_.back()->action.transition_duration = c.transitionTime();
+    }
+    exLogPath_ = opt_.log_path + ".exchange.part";
+    exLog_ = lcm_eventlog_create(exLogPath_.c_str(), "w");
+    if (exLog_ == nullptr) throw std::runtime_error(where + "cannot open the log " + exLogPath_);
+  }
+}
+
+CoopScenario::~CoopScenario() {
+  try {
+    finishLog();
+  } catch (...) {
+  }
+}
+
+void CoopScenario::logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept {
+  if (exLog_ == nullptr || size <= 0) return;
+  lcm_eventlog_event_t ev;
+  ev.eventnum = exLogged_++;
+  ev.timestamp = static_cast<int64_t>(std::llround(t * 1e6));
+  ev.channellen = static_cast<int32_t>(std::strlen(channel));
+  ev.datalen = size;
+  ev.channel = const_cast<char*>(channel);
+  ev.data = const_cast<uint8_t*>(data);
+  lcm_eventlog_write_event(static_cast<lcm_eventlog_t*>(exLog_), &ev);
+}
+
+Status CoopScenario::step() noexcept {
+  if (done()) return Status::InvalidArgument;
+  const int N = numAgents();
+  const double t = static_cast<double>(k_) * cfg_.dt;
+  Status first = Status::Ok;
+  auto note = [&first](Status s) {
+    if (ok(first) && !ok(s)) first = s;
+  };
+  // Partner positions for the vehicle-distance task (simulation oracle, algorithm.md 8.6).
+  for (int i = 0; i < N; ++i) {
+    int n = 0;
+    for (int j = 0; j < N; ++j)
+      if (j != i)
+        partnerPos_[static_cast<std::size_t>(n++)] = states_[static_cast<std::size_t>(j)].wTv.translation();
+    agents_[static_cast<std::size_t>(i)]->setPartnerPositions(partnerPos_.data(), n);
+  }
+  for (int i = 0; i < N; ++i)
+    note(agents_[static_cast<std::size_t>(i)]->optimise(t, states_[static_cast<std::size_t>(i)]));
+  for (int i = 0; i < N; ++i) {
+    CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+    if (ok(a.sendProposal(*links_[static_cast<std::size_t>(i)], t)))
+      logMessage(a.exchange().twistChannel().c_str(), a.exchange().proposalBytes(),
+                 a.exchange().proposalSize(), t);
+  }
+  for (int i = 0; i < N; ++i)
+    agents_[static_cast<std::size_t>(i)]->receive(*links_[static_cast<std::size_t>(i)], t);
+  for (int i = 0; i < N; ++i) note(agents_[static_cast<std::size_t>(i)]->coordinate());
+  for (int i = 0; i < N; ++i) {
+    CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+    if (cfg_.output_scaling && ok(a.sendScale(*links_[static_cast<std::size_t>(i)], t)))
+      logMessage(a.exchange().scaleChannel().c_str(), a.exchange().scaleBytes(), a.exchange().scaleSize(), t);
+  }
+  for (int i = 0; i < N; ++i)
+    agents_[static_cast<std::size_t>(i)]->receive(*links_[static_cast<std::size_t>(i)], t);
+  for (int i = 0; i < N; ++i) note(agents_[static_cast<std::size_t>(i)]->finish());
+  t_(k_) = t;
+  record(first);
+  if (!tlogs_.empty()) logCycle();
+  for (int i = 0; i < N; ++i) {
+    const CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+    note(integrate(a.model(), states_[static_cast<std::size_t>(i)], a.last().ydot, cfg_.dt));
+  }
+  ++k_;
+  return first;
+}
+
+int CoopScenario::run(int max_steps) noexcept {
+  int n = 0;
+  while (!done() && (max_steps < 0 || n < max_steps)) {
+    step();
+    ++n;
+  }
+  return n;
+}
+
+void CoopScenario::record(Status s) noexcept {
+  const int N = numAgents();
+  const int k = k_;
+  if (!ok(s)) ++met_.failed_cycles;
+  for (int i = 0; i < N; ++i) {
+    const CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+    const AgentCycle& c = a.last();
+    const UvmsState& st = states_[static_cast<std::size_t>(i)];
+    AgentRecords& r = rec_[static_cast<std::size_t>(i)];
+    r.q.col(k) = st.q;
+    r.qdot.col(k) = c.qdot;
+    r.vehicle_position.col(k) = st.wTv.translation();
+    r.vehicle_velocity.col(k) = c.v;
+    r.object_position.col(k) = c.object_pose.translation();
+    const Vector6 e = cartesianError(c.object_pose, goal_);
+    r.position_error.col(k) = e.head<3>();
+    r.orientation_error.col(k) = e.tail<3>();
+    r.xstar.col(k) = c.xstar;
+    r.xc.col(k) = c.xc;
+    r.realised.col(k) = c.realised_twist;
+    r.mu(k) = c.mu;
+    r.scale(k) = c.scale;
+    r.tilt(k) = sim::MissionRunner::tiltOf(st.wTv);
+    r.partners_fresh(k) = c.partners_fresh;
+    r.status(k) = static_cast<int>(c.status);
+    if (t_(k) >= 2.0 - 1e-9) met_.max_tilt_after_2s_rad = std::max(met_.max_tilt_after_2s_rad, r.tilt(k));
+    const UvmsModel& m = a.model();
+    const Vector& qmin = m.arm(0).q_min;
+    const Vector& qmax = m.arm(0).q_max;
+    for (int j = 0; j < m.nq(); ++j)
+      met_.min_joint_margin_rad =
+          std::min(met_.min_joint_margin_rad, std::min(st.q(j) - qmin(j), qmax(j) - st.q(j)));
+    met_.min_scale = std::min(met_.min_scale, c.scale);
+    if (k > 0)
+      met_.max_ydot_step =
+          std::max(met_.max_ydot_step, (c.ydot - prevYdot_[static_cast<std::size_t>(i)]).norm());
+    prevYdot_[static_cast<std::size_t>(i)] = c.ydot;
+    for (int j = i + 1; j < N; ++j) {
+      const AgentCycle& cj = agents_[static_cast<std::size_t>(j)]->last();
+      met_.max_object_twist_mismatch =
+          std::max(met_.max_object_twist_mismatch, (c.realised_twist - cj.realised_twist).norm());
+      met_.max_estimate_drift_m = std::max(
+          met_.max_estimate_drift_m, (c.object_pose.translation() - cj.object_pose.translation()).norm());
+      met_.max_estimate_drift_rad = std::max(
+          met_.max_estimate_drift_rad, versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm());
+      met_.min_vehicle_distance_m =
+          std::min(met_.min_vehicle_distance_m,
+                   (st.wTv.translation() - states_[static_cast<std::size_t>(j)].wTv.translation()).norm());
+    }
+  }
+  if (cfg_.policy.kind == PolicyKind::Projected) {
+    const auto& h = agents_[0]->coordinator().halves();
+    for (int i = 0; i < h.cols(); ++i)
+      for (int j = i + 1; j < h.cols(); ++j)
+        met_.max_halves_mismatch = std::max(met_.max_halves_mismatch, (h.col(i) - h.col(j)).norm());
+  }
+  const Vector6& xc = agents_[0]->last().xc;
+  if (k > 0) met_.max_xc_step = std::max(met_.max_xc_step, (xc - prevXc_).norm());
+  prevXc_ = xc;
+}
+
+void CoopScenario::logCycle() noexcept {
+  const int k = k_;
+  for (int i = 0; i < numAgents(); ++i) {
+    const CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
+    const control::Controller& c = a.controller();
+    const AgentRecords& r = rec_[static_cast<std::size_t>(i)];
+    sim::TelemetryLog& L = *tlogs_[static_cast<std::size_t>(i)];
+    auto& v = L.vehicle;
+    const UvmsState& st = states_[static_cast<std::size_t>(i)];
+    for (int j = 0; j < a.model().nq(); ++j) {
+      v.q[static_cast<std::size_t>(j)] = st.q(j);
+      v.qdot[static_cast<std::size_t>(j)] = r.qdot(j, k);
+    }
+    uvms_msgs::pose_t p;
+    sim::toPose(st.wTv, p);
+    v.vehicle_pose = p;
+    sim::toPose(a.last().object_pose, p);
+    v.tool_pose = p;
+    for (int j = 0; j < 3; ++j) {
+      v.goal_position_error[j] = r.position_error(j, k);
+      v.goal_orientation_error[j] = r.orientation_error(j, k);
+    }
+    for (int j = 0; j < 6; ++j) {
+      v.vehicle_velocity[j] = r.vehicle_velocity(j, k);
+      v.tool_twist[j] = r.realised(j, k);
+    }
+    v.constraint_residual = 0.0;
+    v.status = static_cast<int8_t>(r.status(k));
+    auto& ts = L.tasks;
+    const Vector& aT = c.levelTransition();
+    for (int ti = 0; ti < c.numTasks(); ++ti) {
+      auto& e = ts.tasks[static_cast<std::size_t>(ti)];
+      const tasks::TaskOutput& o = c.taskOutput(ti);
+      for (int row = 0; row < e.rows; ++row) {
+        e.activation[static_cast<std::size_t>(row)] = o.activation(row);
+        e.reference[static_cast<std::size_t>(row)] = o.reference(row);
+        e.error[static_cast<std::size_t>(row)] = o.error(row);
+        e.value[static_cast<std::size_t>(row)] = o.value(row);
+      }
+      e.level_activation = aT(c.taskLevel(ti));
+    }
+    auto& ac = L.action;
+    const int cur = c.currentAction();
+    L.setActionNames(cur >= 0 ? c.actionName(cur) : "", "");
+    ac.action_index = static_cast<int16_t>(cur);
+    ac.switch_time = c.lastSwitchTime();
+    ac.in_transition = c.inTransition();
+    for (int l = 0; l < ac.n_levels; ++l) ac.level_activation[static_cast<std::size_t>(l)] = aT(l);
+    L.writeCycle(static_cast<int64_t>(std::llround(t_(k) * 1e6)), t_(k));
+  }
+}
+
+void CoopScenario::finishLog() {
+  if (logFinished_ || opt_.log_path.empty()) return;
+  logFinished_ = true;
+  for (auto& l : tlogs_) l->flush();
+  tlogs_.clear();  // closes the files
+  if (exLog_ != nullptr) lcm_eventlog_destroy(static_cast<lcm_eventlog_t*>(exLog_));
+  exLog_ = nullptr;
+  // k-way merge by timestamp (ties: agents in order, then the exchange log).
+  std::vector<std::string> parts = tlogPaths_;
+  parts.push_back(exLogPath_);
+  std::vector<lcm_eventlog_t*> in;
+  std::vector<lcm_eventlog_event_t*> head;
+  for (const auto& p : parts) {
+    lcm_eventlog_t* l = lcm_eventlog_create(p.c_str(), "r");
+    if (l == nullptr) throw std::runtime_error("coop scenario: cannot reopen log part " + p);
+    in.push_back(l);
+    head.push_back(lcm_eventlog_read_next_event(l));
+  }
+  lcm_eventlog_t* out = lcm_eventlog_create(opt_.log_path.c_str(), "w");
+  if (out == nullptr) throw std::runtime_error("coop scenario: cannot open the log " + opt_.log_path);
+  int64_t n = 0;
+  for (;;) {
+    int best = -1;
+    for (std::size_t i = 0; i < head.size(); ++i)
+      if (head[i] != nullptr &&
+          (best < 0 || head[i]->timestamp < head[static_cast<std::size_t>(best)]->timestamp))
+        best = static_cast<int>(i);
+    if (best < 0) break;
+    lcm_eventlog_event_t* ev = head[static_cast<std::size_t>(best)];
+    ev->eventnum = n++;
+    lcm_eventlog_write_event(out, ev);
+    lcm_eventlog_free_event(ev);
+    head[static_cast<std::size_t>(best)] = lcm_eventlog_read_next_event(in[static_cast<std::size_t>(best)]);
+  }
+  lcm_eventlog_destroy(out);
+  for (auto* l : in) lcm_eventlog_destroy(l);
+  for (const auto& p : parts) std::remove(p.c_str());
+}
+
+}  // namespace uvms::coop

@@ -1,0 +1,206 @@
+// Acceptance of the shipped cooperative scenarios: algorithm.md section 10 checks 16-21 for two and
+// three vehicles (goal (8, 5, 1) m, R_x(30 deg), T = 150 s, dt = 0.01 s).
+#include <gtest/gtest.h>
+#include <lcm/eventlog.h>
+
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "uvms/coop/scenario.hpp"
+
+using namespace uvms;
+using namespace uvms::coop;
+
+namespace {
+
+std::string cfg(const std::string& f) {
+  return std::string(UVMS_SOURCE_DIR) + "/config/" + f;
+}
+
+struct Outcome {
+  ScenarioMetrics m;
+  std::vector<double> ep, eo;
+  uint64_t rejected = 0, held = 0, missing = 0;
+  int steps = 0;
+  double tiltBound = 0.0;
+  double dm = 0.0;
+};
+
+Outcome runScenario(const std::string& file, const std::string& policy, double dt = -1.0,
+                    double duration = -1.0, const std::string& log = "", const std::string& optimum = "") {
+  ScenarioOptions o;
+  o.policy = policy;
+  o.optimum = optimum;
+  o.dt = dt;
+  o.duration = duration;
+  o.log_path = log;
+  CoopScenario s(loadScenario(cfg(file)), o);
+  s.run();
+  s.finishLog();
+  Outcome out;
+  out.m = s.metrics();
+  out.steps = s.stepsDone();
+  out.tiltBound = s.tiltBound();
+  for (int i = 0; i < s.numAgents(); ++i) {
+    const AgentRecords& r = s.records(i);
+    out.ep.push_back(r.position_error.col(s.stepsDone() - 1).norm());
+    out.eo.push_back(r.orientation_error.col(s.stepsDone() - 1).norm());
+    const ExchangeCounters& c = s.agent(i).exchange().counters();
+    out.rejected += c.rejected();
+    out.held += c.held + c.scale_held;
+    out.missing += c.missing + c.scale_missing;
+  }
+  return out;
+}
+
+void expectAcceptance(const Outcome& o, const std::string& what) {
+  SCOPED_TRACE(what);
+  for (std::size_t i = 0; i < o.ep.size(); ++i) {
+    EXPECT_LE(o.ep[i], 0.01) << "agent index " << i;  // check 16, own estimate
+    EXPECT_LE(o.eo[i], 0.01) << "agent index " << i;
+  }
+  EXPECT_LE(o.m.max_object_twist_mismatch, 1e-9);  // check 17
+  EXPECT_LE(o.m.max_estimate_drift_m, 0.01);
+  EXPECT_GE(o.m.min_vehicle_distance_m, o.m.vvd_min_distance_m - 0.05);  // check 18
+  EXPECT_LE(o.m.max_tilt_after_2s_rad, o.tiltBound + 0.02);
+  EXPECT_GT(o.m.min_joint_margin_rad, 0.05 - 0.02);  // soft bound 0.05 inside, overshoot <= 0.02
+  EXPECT_EQ(o.m.failed_cycles, 0);
+  EXPECT_EQ(o.rejected, 0u);
+  EXPECT_EQ(o.held, 0u);  // synchronous exchange: every packet of every cycle arrived in time
+  EXPECT_EQ(o.missing, 0u);
+}
+
+}  // namespace
+
+TEST(CoopScenario, TwoVehiclesWeightedChecks16to18) {
+  const Outcome o = runScenario("coop_2.yaml", "weighted");
+  EXPECT_EQ(o.steps, 15000);
+  expectAcceptance(o, "2 vehicles, weighted");
+  std::printf(
+      "[coop_2 weighted] err a %.4g m / %.4g rad, b %.4g m / %.4g rad, mismatch %.3g, drift %.4g m, "
+      "dmin %.3f (d_m %.3f), tilt %.3f, margin %.3f\n",
+      o.ep[0], o.eo[0], o.ep[1], o.eo[1], o.m.max_object_twist_mismatch, o.m.max_estimate_drift_m,
+      o.m.min_vehicle_distance_m, o.m.vvd_min_distance_m, o.m.max_tilt_after_2s_rad,
+      o.m.min_joint_margin_rad);
+}
+
+TEST(CoopScenario, TwoVehiclesPaperSecondRunOptimum) {
+  // The paper's second-run optimum xdot_i* (optimum: two_run) instead of the shipped one_run.
+  const Outcome o = runScenario("coop_2.yaml", "weighted", -1.0, -1.0, "", "two_run");
+  expectAcceptance(o, "2 vehicles, weighted, two_run optimum");
+  std::printf(
+      "[coop_2 weighted two_run] err a %.4g m / %.4g rad, b %.4g m / %.4g rad, mismatch %.3g, drift %.4g m\n",
+      o.ep[0], o.eo[0], o.ep[1], o.eo[1], o.m.max_object_twist_mismatch, o.m.max_estimate_drift_m);
+}
+
+TEST(CoopScenario, TwoVehiclesMeanAndProjected) {
+  for (const char* pol : {"mean", "projected"}) {
+    const Outcome o = runScenario("coop_2.yaml", pol);
+    expectAcceptance(o, std::string("2 vehicles, ") + pol);
+    std::printf("[coop_2 %s] err a %.4g m / %.4g rad, b %.4g m / %.4g rad, mismatch %.3g, drift %.4g m\n",
+                pol, o.ep[0], o.eo[0], o.ep[1], o.eo[1], o.m.max_object_twist_mismatch,
+                o.m.max_estimate_drift_m);
+    if (std::string(pol) == "projected") {
+      EXPECT_LE(o.m.max_halves_mismatch, 1e-9);  // check 20 in the run
+    }
+  }
+}
+
+TEST(CoopScenario, ThreeVehiclesChecks16to18) {
+  for (const char* pol : {"weighted", "mean", "projected"}) {
+    const Outcome o = runScenario("coop_3.yaml", pol);
+    expectAcceptance(o, std::string("3 vehicles, ") + pol);
+    std::printf(
+        "[coop_3 %s] err %.4g/%.4g/%.4g m, %.4g/%.4g/%.4g rad, mismatch %.3g, drift %.4g m, dmin %.3f "
+        "(d_m %.3f), tilt %.3f\n",
+        pol, o.ep[0], o.ep[1], o.ep[2], o.eo[0], o.eo[1], o.eo[2], o.m.max_object_twist_mismatch,
+        o.m.max_estimate_drift_m, o.m.min_vehicle_distance_m, o.m.vvd_min_distance_m,
+        o.m.max_tilt_after_2s_rad);
+  }
+}
+
+TEST(CoopScenario, Check21ContinuityHalvesWithDt) {
+  for (const char* file : {"coop_2.yaml", "coop_3.yaml"}) {
+    const Outcome a = runScenario(file, "weighted", 0.01, 10.0);
+    const Outcome b = runScenario(file, "weighted", 0.005, 10.0);
+    const double ry = b.m.max_ydot_step / a.m.max_ydot_step;
+    const double rx = b.m.max_xc_step / a.m.max_xc_step;
+    std::printf("[%s] max |dydot| %.4g -> %.4g (ratio %.3f), max |dxc| %.4g -> %.4g (ratio %.3f)\n", file,
+                a.m.max_ydot_step, b.m.max_ydot_step, ry, a.m.max_xc_step, b.m.max_xc_step, rx);
+    EXPECT_NEAR(ry, 0.5, 0.1) << file;
+    EXPECT_NEAR(rx, 0.5, 0.1) << file;
+  }
+}
+
+TEST(CoopScenario, DeterministicAndLogHoldsEveryAgentAndMessage) {
+  const std::string log = ::testing::TempDir() + "coop_scenario_test.lcm";
+  std::remove(log.c_str());
+  const Outcome a = runScenario("coop_3.yaml", "weighted", 0.01, 3.0, log);
+  const Outcome b = runScenario("coop_3.yaml", "weighted", 0.01, 3.0);
+  EXPECT_EQ(a.ep, b.ep);
+  EXPECT_EQ(a.m.max_object_twist_mismatch, b.m.max_object_twist_mismatch);
+  // The log: every agent's telemetry each cycle and every exchanged message, in time order.
+  lcm_eventlog_t* l = lcm_eventlog_create(log.c_str(), "r");
+  ASSERT_NE(l, nullptr);
+  std::map<std::string, int> count;
+  std::map<std::string, int> sizes;
+  int64_t lastT = -1;
+  bool ordered = true;
+  for (lcm_eventlog_event_t* ev = lcm_eventlog_read_next_event(l); ev != nullptr;
+       ev = lcm_eventlog_read_next_event(l)) {
+    const std::string ch(ev->channel, static_cast<std::size_t>(ev->channellen));
+    ++count[ch];
+    sizes[ch] = ev->datalen;
+    ordered = ordered && ev->timestamp >= lastT;
+    lastT = ev->timestamp;
+    lcm_eventlog_free_event(ev);
+  }
+  lcm_eventlog_destroy(l);
+  std::remove(log.c_str());
+  EXPECT_TRUE(ordered);
+  for (int id : {1, 2, 3}) {
+    EXPECT_EQ(count["UVMS_STATE_" + std::to_string(id)], 300);
+    EXPECT_EQ(count["UVMS_TASKS_" + std::to_string(id)], 300);
+    EXPECT_EQ(count["UVMS_ACTION_" + std::to_string(id)], 300);
+    EXPECT_EQ(count["UVMS_MISSION_" + std::to_string(id)], 1);
+  }
+  EXPECT_EQ(count["COOP_BAR_TWIST_MU"], 3 * 300);
+  EXPECT_EQ(count["COOP_BAR_SCALE"], 3 * 300);
+  EXPECT_EQ(sizes["COOP_BAR_TWIST_MU"], 70);
+  EXPECT_EQ(sizes["COOP_BAR_SCALE"], 22);
+}
+
+TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
+  // A study, not an acceptance point: 0.1 s latency at 9600 bit/s with 5 % loss. Partners' packets
+  // arrive ~10 cycles late and are held; the agents keep running on finite commands (stability under
+  // delay is outside algorithm.md, 12.8). The realised twists then differ between agents.
+  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
+  sc.link = "acoustic";
+  sc.acoustic.latency_s = 0.1;
+  sc.acoustic.bitrate_bps = 9600.0;
+  sc.acoustic.loss_probability = 0.05;
+  ScenarioOptions o;
+  o.duration = 5.0;
+  CoopScenario s(sc, o);
+  s.run();
+  const ExchangeCounters& c = s.agent(0).exchange().counters();
+  EXPECT_GT(c.held, 400u);
+  EXPECT_GT(c.missing, 5u);  // the first ~10 cycles: nothing heard yet
+  EXPECT_EQ(c.rejected(), 0u);
+  EXPECT_EQ(s.metrics().failed_cycles, 0);
+  EXPECT_GT(s.metrics().max_object_twist_mismatch, 1e-6);  // delay breaks the exact constraint
+  for (int i = 0; i < 2; ++i) EXPECT_TRUE(s.records(i).realised.allFinite());
+}
+
+TEST(CoopScenario, ConfigurationErrors) {
+  EXPECT_THROW(loadScenario(cfg("no_such.yaml")), std::invalid_argument);
+  ScenarioOptions o;
+  o.agents = 4;
+  EXPECT_THROW(CoopScenario(loadScenario(cfg("coop_3.yaml")), o), std::invalid_argument);
+  o.agents = 1;
+  EXPECT_THROW(CoopScenario(loadScenario(cfg("coop_3.yaml")), o), std::invalid_argument);
+  o.agents = -1;
+  o.policy = "median";
+  EXPECT_THROW(CoopScenario(loadScenario(cfg("coop_2.yaml")), o), std::invalid_argument);
+}
