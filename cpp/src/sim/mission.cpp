@@ -3,7 +3,12 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
+#include <kdl/chainfksolverpos_recursive.hpp>
+#include <kdl/frames.hpp>
+#include <kdl/jntarray.hpp>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -32,6 +37,57 @@ void quatInto(const Matrix3& R, Eigen::Ref<Eigen::Vector4d> out) noexcept {
   q.normalize();
   if (q.w() < 0) q.coeffs() = -q.coeffs();
   out << q.w(), q.x(), q.y(), q.z();
+}
+
+// Smallest vehicle tilt [rad] with which arm `arm` can hold its tool frame at orientation Rg, over all
+// joint positions inside the URDF limits (vehicle yaw is free and does not change the tilt). With
+// wRv = Rg tRv(q): cos(tilt) = e3' wRv e3 = (Rg' e3)' (vRt(q)' e3). Maximised by projected gradient ascent
+// from q0 and random starts (configuration time only).
+double minimumTiltToHold(const ArmModel& arm, const Matrix3& Rg) {
+  KDL::ChainFkSolverPos_recursive fk(arm.chain);
+  const int n = arm.joints;
+  const Vector3 u = Rg.transpose() * Vector3::UnitZ();
+  const Matrix3 vRb = arm.vTb.linear(), eRt = arm.eTt.linear();
+  KDL::JntArray jq(static_cast<unsigned>(n));
+  KDL::Frame f;
+  auto cosTilt = [&](const Vector& q) {
+    for (int i = 0; i < n; ++i) jq(static_cast<unsigned>(i)) = q(i);
+    fk.JntToCart(jq, f);
+    Matrix3 bRe;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) bRe(r, c) = f.M(static_cast<unsigned>(r), static_cast<unsigned>(c));
+    const Matrix3 vRt = vRb * bRe * eRt;
+    return u.dot(vRt.transpose() * Vector3::UnitZ());
+  };
+  std::mt19937 rng(12345);
+  double best = -2.0;
+  Vector q(n), g(n), qt(n);
+  for (int start = 0; start < 40 && best < 1.0 - 1e-12; ++start) {
+    for (int i = 0; i < n; ++i) {
+      std::uniform_real_distribution<double> d(arm.q_min(i), arm.q_max(i));
+      q(i) = start == 0 ? arm.q0(i) : d(rng);
+    }
+    double c = cosTilt(q), step = 0.5;
+    for (int it = 0; it < 300 && step > 1e-7; ++it) {
+      for (int i = 0; i < n; ++i) {
+        qt = q;
+        qt(i) += 1e-6;
+        g(i) = (cosTilt(qt) - c) / 1e-6;
+      }
+      if (g.norm() < 1e-10) break;
+      qt = (q + step * g / g.norm()).cwiseMax(arm.q_min).cwiseMin(arm.q_max);
+      const double ct = cosTilt(qt);
+      if (ct > c) {
+        q = qt;
+        c = ct;
+        step *= 1.5;
+      } else {
+        step *= 0.5;
+      }
+    }
+    best = std::max(best, c);
+  }
+  return std::acos(std::clamp(best, -1.0, 1.0));
 }
 
 }  // namespace
@@ -116,6 +172,18 @@ void MissionRunner::validate() {
   const Matrix3 Rg = goal_.linear();
   if ((Rg.transpose() * Rg - Matrix3::Identity()).norm() > 1e-6 || Rg.determinant() < 0.0)
     throw std::invalid_argument(src + ": goal orientation is not a rotation");
+  // The goal orientation must be holdable with the vehicle inside its tilt bound and the arm inside its
+  // joint limits (position is not limited: the vehicle is free-floating and fully actuated).
+  if (tilt_max_ > 0.0) {
+    const double need = minimumTiltToHold(model.arm(0), Rg);
+    if (need > tilt_max_ + 0.02) {
+      const Vector3 rpy = rotationToRpy(Rg) * 180.0 / 3.14159265358979323846;
+      throw std::invalid_argument(
+          src + ": goal violates the horizontal-attitude limit: holding the object at roll/pitch/yaw (" +
+          fmt(rpy(0)) + ", " + fmt(rpy(1)) + ", " + fmt(rpy(2)) + ") deg needs a vehicle tilt of at least " +
+          fmt(need) + " rad with the arm inside its joint limits, the bound is " + fmt(tilt_max_) + " rad");
+    }
+  }
   // Kinematics at the start (also the start pose of the object).
   Status s = ctrl_->update(0.0, state_);
   if (!ok(s)) throw std::invalid_argument(src + ": controller rejects the start state: " + toString(s));

@@ -287,3 +287,48 @@ TEST(Mission, OtherReachableGoals) {
 }
 
 }  // namespace
+
+namespace {
+
+const std::string kDual = std::string(UVMS_SOURCE_DIR) + "/config/mission_dual.yaml";
+
+SimRun runDual(double dt) {
+  MissionOptions o;
+  o.dt = dt;
+  o.duration = 120.0;
+  o.scenario = "dual";
+  SimRun run{std::make_unique<MissionRunner>(kDual, o)};
+  run.r->run();
+  return run;
+}
+
+// Issue 4 / algorithm.md checks 14, 15: the dual-arm mission to (8, 5, 1) m, 30 deg about X.
+TEST(DualArmMission, AcceptanceAndContinuity) {
+  SimRun a = runDual(0.01);
+  const Records& rec = a.rec();
+  ASSERT_EQ(rec.steps, 12000);
+  const int n = rec.steps - 1;
+  EXPECT_LE(rec.position_error.col(n).norm(), 0.01);
+  EXPECT_LE(rec.orientation_error.col(n).norm(), 0.01);
+  EXPECT_LE(rec.constraint_residual.head(rec.steps).maxCoeff(), 1e-6);
+  // Closed chain: object pose through arm a vs through arm b.
+  double dp = 0, da = 0;
+  for (int k = 0; k < rec.steps; ++k) {
+    dp = std::max(dp, (rec.tool_per_arm.block<3, 1>(0, k) - rec.tool_per_arm.block<3, 1>(7, k)).norm());
+    const Eigen::Quaterniond qa(rec.tool_per_arm(3, k), rec.tool_per_arm(4, k), rec.tool_per_arm(5, k),
+                                rec.tool_per_arm(6, k));
+    const Eigen::Quaterniond qb(rec.tool_per_arm(10, k), rec.tool_per_arm(11, k), rec.tool_per_arm(12, k),
+                                rec.tool_per_arm(13, k));
+    da = std::max(da, qa.angularDistance(qb));
+  }
+  EXPECT_LE(dp, 1e-3);
+  EXPECT_LE(da, 1e-3);
+  EXPECT_GT(minJointMargin(*a.r), 0.0);  // both arms (q stacks a then b)
+  EXPECT_LE(maxTiltAfter(rec, 2.0), a.r->tiltBound());
+  for (int k = 0; k < rec.steps; ++k) ASSERT_EQ(rec.status(k), 0) << "cycle " << k;
+  SimRun b = runDual(0.005);
+  const double ratio = velocitySteps(b.rec()).maxCoeff() / velocitySteps(rec).maxCoeff();
+  EXPECT_NEAR(ratio, 0.5, 0.1);
+}
+
+}  // namespace
