@@ -17,7 +17,9 @@ namespace uvms::tasks {
 
 inline constexpr double kNoSaturation = std::numeric_limits<double>::infinity();
 
-// "joint_limits" (5.1): rows = joints of the arm; J = [0 .. I (arm columns) .. 0].
+// "joint_limits" (5.1): rows = joints of the arm; J = [0 .. I (arm columns) .. 0]. Interval rows: the
+// target is q_lo + band while the lower bell is active, q_hi - band while the upper one is; a row with no
+// active bell has no target and reports error 0.
 // Soft bounds q_lo = q_min + margin, q_hi = q_max - margin from the model's (URDF) limits.
 struct JointLimitsParams {
   int arm = 0;
@@ -30,6 +32,8 @@ struct JointLimitsParams {
 // "manipulability" (5.2): 1 row, mu = sqrt(det(Je Je^T)) of the arm's geometric Jacobian bJe
 // (variant Full: 6xn; variant Position: linear rows only, 3xn). Analytic gradient
 // dmu/dq_k = mu tr(dJe/dq_k Je^#) with the exact derivative of the geometric Jacobian (revolute joints).
+// At an exactly singular Jacobian (Je Je^T not positive definite) mu = 0 and the gradient is reported as 0;
+// the task activates from mu_m + band on, so it keeps the arm away from that point.
 // Threshold mu_m = min if min > 0, else min_ratio * mu(nominal) (nominal: the arm's q0 from the
 // vehicle YAML when empty); band = band_ratio * mu_m if band <= 0.
 struct ManipulabilityParams {
