@@ -69,7 +69,7 @@ VehicleActuationConfig load(const YAML::Node& root, const std::string& src) {
     const YAML::Node t = ts[i];
     r.keys(t, key,
            {"name", "position", "direction", "max_thrust_forward", "max_thrust_reverse", "time_constant",
-            "curve", "node_id"});
+            "curve"});
     ThrusterSpec s;
     s.name = r.need(t, key, "name").as<std::string>();
     s.position = r.vec3(r.need(t, key, "position"), key + ".position");
@@ -78,7 +78,6 @@ VehicleActuationConfig load(const YAML::Node& root, const std::string& src) {
     s.max_forward_thrust = r.num(r.need(t, key, "max_thrust_forward"), key + ".max_thrust_forward");
     s.max_reverse_thrust = r.num(r.need(t, key, "max_thrust_reverse"), key + ".max_thrust_reverse");
     if (t["time_constant"]) s.time_constant = r.num(t["time_constant"], key + ".time_constant");
-    if (t["node_id"]) s.node_id = static_cast<int>(r.num(t["node_id"], key + ".node_id"));
     const YAML::Node c = r.need(t, key, "curve");
     r.keys(c, key + ".curve", {"speed", "thrust"});
     s.curve_speed = r.list(r.need(c, key + ".curve", "speed"), key + ".curve.speed");

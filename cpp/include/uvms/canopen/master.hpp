@@ -14,7 +14,9 @@
 //   ... controller computes, then setCommand() per drive ...
 //   transmit(t)  advance SDO/NMT start-up, run each drive's CiA 402 state machine, send one RPDO1 per
 //                operational drive, then SYNC (so RPDOs take effect and TPDOs are sampled at this SYNC).
-// Both are noexcept and allocation-free; all storage is sized in the constructor. Time `t` (s) is the
+// Both are noexcept and allocation-free; all storage is sized in the constructor. receive() returns
+// DeviceFault while any drive is faulted (DriveStatus::faulted(); details per drive in status(i)),
+// NonFiniteInput for a non-finite t; transmit() returns NotConfigured before start(). Time `t` (s) is the
 // injected clock; nothing reads the wall clock.
 #pragma once
 #include <cstddef>

@@ -22,7 +22,7 @@ namespace uvms::vehicle {
 
 struct ThrusterSpec {
   std::string name;
-  int node_id = 0;                       // CANopen node of the drive (0: given elsewhere, uvmsd can.*)
+  int node_id = 0;  // CANopen node of the drive; not in the vehicle file (0): uvmsd's can.thrusters.node_ids
   Vector3 position = Vector3::Zero();    // m, in <v>
   Vector3 direction = Vector3::UnitX();  // thrust direction for positive speed, in <v> (normalised on load)
   double max_forward_thrust = 0.0;       // N, > 0 (allocation limit for f > 0)
