@@ -194,6 +194,92 @@ def test_bus_errors(r, args):
     return f"injected={injected} counted={counted} malformed/overruns/error_frames={after}"
 
 
+def test_realtime_loop(r: HilRunner, args) -> str:
+    """The shipped vehicle configuration on the wall clock: uvmsd --monotonic (SCHED_FIFO + mlockall when
+    permitted) against the drives running in real time as their own process; the daemon configures them
+    over the bus and reports its loop statistics."""
+    import subprocess
+
+    import lcm as _lcm
+    from uvms_msgs import daemon_status_t
+
+    joints = [
+        f"{j['node_id']},{j['counts_per_rad']},{j['velocity_counts_per_rad_s']},0,{q}"
+        for j, q in zip(r.joint_axes, r.q0)
+    ]
+    thrusters = [f"{n},{r.thruster_velocity_scale},0.1" for n in r.thruster_nodes]
+    drv = subprocess.Popen(
+        [sys.executable, "-m", "uvms.hil.drives", "--bus", r.can_url, "--period", "0.002"]
+        + [a for j in joints for a in ("--joint", j)]
+        + [a for t in thrusters for a in ("--thruster", t)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        expect("ready" in drv.stdout.readline(), "drives did not start")
+        lc = _lcm.LCM(r.lcm_url)
+        seen = []
+        lc.subscribe(r.ch["status"], lambda c, d: seen.append(daemon_status_t.decode(d)))
+        d = subprocess.Popen(
+            [
+                args.uvmsd,
+                "--config",
+                str(ROOT / "config" / "uvmsd_single.yaml"),
+                "--can",
+                r.can_url,
+                "--lcm",
+                r.lcm_url,
+                "--monotonic",
+                "--duration",
+                "4",
+            ],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        t0 = time.monotonic()
+        while d.poll() is None and time.monotonic() - t0 < 30:
+            lc.handle_timeout(100)
+        while lc.handle_timeout(50) > 0:  # the last statuses
+            pass
+        err = d.stderr.read()
+        expect(d.returncode == 0, f"uvmsd exit {d.returncode}: {err[-500:]}")
+        expect(seen, "no status messages")
+        s = seen[-1]
+        expect(not s.lockstep and s.rate_hz == 100.0, "not on the wall clock at 100 Hz")
+        # The schedule grid is exact whatever the wake-up latency (a VM, or UML's timer): cycles run plus
+        # periods skipped after overruns cover the 4 s. Latency figures are reported, not asserted.
+        first = seen[0]  # published by the first cycle
+        grid = s.cycles + s.skipped_cycles - (first.cycles + first.skipped_cycles)
+        periods = round((s.t - first.t) / 0.01)
+        expect(s.t - first.t > 3.0, f"ran only {s.t - first.t:.2f} s")
+        expect(grid == periods, f"{grid} cycles + skipped periods for {periods} periods of the grid")
+        expect(
+            s.mode_name in ("HOLD", "FAULT") and "drive" not in s.hold_reason,
+            f"drives not configured over the bus: {s.mode_name} '{s.hold_reason}'",
+        )
+        expect(
+            s.wakeup_latency_p50_s > 0 and s.wakeup_latency_p99_s >= s.wakeup_latency_p50_s,
+            "no latency stats",
+        )
+        return (
+            f"cycles={s.cycles} skipped={s.skipped_cycles} misses={s.deadline_misses} "
+            f"sched_fifo={s.realtime_sched} "
+            f"mlockall={s.memory_locked} wakeup_p50_us={s.wakeup_latency_p50_s * 1e6:.0f} "
+            f"p99_us={s.wakeup_latency_p99_s * 1e6:.0f} max_us={s.wakeup_latency_max_s * 1e6:.0f} "
+            f"cycle_mean_us={s.cycle_time_mean_s * 1e6:.0f} mode={s.mode_name}"
+        )
+    finally:
+        drv.stdin.write("quit\n")
+        drv.stdin.flush()
+        try:
+            drv.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            drv.kill()
+
+
+NO_DAEMON = {"realtime_loop"}  # tests that start their own processes
+
 TESTS = {
     "mission": test_mission,
     "fault_emcy": test_fault_emcy,
@@ -203,6 +289,7 @@ TESTS = {
     "invalid_feedback": test_invalid_feedback,
     "malformed_lcm": test_malformed_lcm,
     "bus_errors": test_bus_errors,
+    "realtime_loop": test_realtime_loop,
 }
 
 
@@ -223,7 +310,8 @@ def main() -> int:
         w0 = time.monotonic()
         r = HilRunner(backend=args.backend, uvmsd=args.uvmsd, log_dir=out)
         try:
-            r.start()
+            if name not in NO_DAEMON:
+                r.start()
             info = TESTS[name](r, args)
             ok = True
         except Exception as e:  # noqa: BLE001 - every failure is reported as a FAIL line

@@ -59,7 +59,7 @@ if [ -z "$ONLY" ] || [ "$ONLY" = socketcan ]; then
     timeout 1500 linux.uml mem=1024M root=/dev/root rootfstype=hostfs rootflags=/ ro \
       init="$ROOT/tests/hil/uml_init.sh" con=null con0=fd:0,fd:1 \
       UVMS_ROOT="$ROOT" UVMS_UVMSD="$UVMSD" UVMS_PYTHONPATH="$PYTHONPATH" UVMS_OUT="$OUT/socketcan" UVMS_SUITE_ARGS="$(printf '%s' "$SUITE_ARGS" | tr ' ' '+')" \
-      </dev/null 2>&1 | tr -d '\r' | grep -a -E '^(HIL |UML-HIL-DONE|uvmsd: warning|Traceback|  File|[A-Za-z]*Error)' \
+      </dev/null 2>&1 | sed -u 's/\r$//' | grep --line-buffered -a -E '^(HIL |UML-HIL-DONE|uvmsd: warning|Traceback|  File|[A-Za-z]*Error)' \
       | tee "$OUT/socketcan.log"
     check socketcan "$OUT/socketcan.log"
   fi

@@ -150,7 +150,7 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
   c.source = r.source;
   r.allowOnly(root, "",
               {"agent_id", "mission", "vehicle", "loop", "clock", "lcm", "can", "timeouts", "hold",
-               "feedback", "supervisor"});
+               "feedback", "supervisor", "partners"});
   c.agent_id = r.integer(root, "", "agent_id", 0, 0, 32767);
   c.mission_file = r.file(root, "", "mission", true);
   c.vehicle_file = r.file(root, "", "vehicle", false);
@@ -287,6 +287,26 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
     k.max_linear_speed = r.positive(n, "feedback", "max_linear_speed", k.max_linear_speed);
     k.max_angular_speed = r.positive(n, "feedback", "max_angular_speed", k.max_angular_speed);
   }
+  if (const YAML::Node ps = root["partners"]) {
+    if (!ps.IsSequence()) r.fail("partners", "must be a list of {agent_id, channel}");
+    if (ps.size() > std::size_t(kMaxPartnerAgents))
+      r.fail("partners", "at most " + std::to_string(kMaxPartnerAgents) + " partners");
+    std::set<int> ids{c.agent_id};
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      const std::string ctx = "partners[" + std::to_string(i) + "]";
+      r.allowOnly(ps[i], ctx, {"agent_id", "channel"});
+      PartnerConfig p;
+      if (!ps[i]["agent_id"]) r.fail(ctx + ".agent_id", "missing (required)");
+      p.agent_id = r.integer(ps[i], ctx, "agent_id", 0, 0, 32767);
+      if (!ids.insert(p.agent_id).second)
+        r.fail(ctx + ".agent_id", "duplicate agent id " + std::to_string(p.agent_id) + " (or our own)");
+      p.channel = r.string(ps[i], ctx, "channel", "", true);
+      if (p.channel == c.lcm.channels.state)
+        r.fail(ctx + ".channel", "is our own state channel '" + p.channel + "' (lcm.channels.state)");
+      c.partners.push_back(p);
+    }
+  }
+  c.core.num_partners = int(c.partners.size());
   return c;
 }
 

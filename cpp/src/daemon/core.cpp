@@ -193,6 +193,22 @@ void DaemonCore::drainInputs(double t) noexcept {
   }
   SupervisorSample s;
   while (io_.supervisor.pop(s)) applySupervisor(s, t);
+  PartnerSample p;
+  while (io_.partners.pop(p)) {
+    if (p.index >= 0 && p.index < cfg_.num_partners && p.index < kMaxPartnerAgents) {
+      partner_[p.index] = p;
+      have_partner_[p.index] = true;
+    }
+  }
+  partners_fresh_ = 0;
+  for (int i = 0; i < cfg_.num_partners && i < kMaxPartnerAgents; ++i) {
+    if (have_partner_[i] && t - partner_[i].t_rx <= cfg_.partner_timeout) {
+      partner_pos_[partners_fresh_] =
+          Vector3(partner_[i].position[0], partner_[i].position[1], partner_[i].position[2]);
+      ++partners_fresh_;
+    }
+  }
+  if (cfg_.num_partners > 0) (void)controller_.setPartnerPositions(partner_pos_, partners_fresh_);
   nav_fresh_ = have_nav_ && (t - nav_.t_rx) <= cfg_.navigation_timeout;
   if (nav_fresh_) {
     state_.wTv.translation() = Vector3(nav_.position[0], nav_.position[1], nav_.position[2]);

@@ -65,6 +65,7 @@ LcmIo::LcmIo(const DaemonConfig& config, Handoff& handoff, Clock& clock, Lockste
   lcm_->subscribe(ch.supervisor, &RawHandler::handle, h);
   lcm_->subscribe(ch.navigation, &RawHandler::handle, h);
   if (lockstep_) lcm_->subscribe(ch.clock, &RawHandler::handle, h);
+  for (const PartnerConfig& p : cfg_.partners) lcm_->subscribe(p.channel, &RawHandler::handle, h);
   handler_ = h;
   for (int i = 0; i < controller_.numTasks(); ++i) {
     task_names_.push_back(controller_.task(i).name());
@@ -186,6 +187,19 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
     for (int i = 0; i < 3; ++i) s.goal_position[i] = m.goal.position[i];
     for (int i = 0; i < 4; ++i) s.goal_orientation[i] = m.goal.orientation[i];
     if (!io_.supervisor.push(s)) counters_.rejected.fetch_add(1);
+    return;
+  }
+  for (std::size_t i = 0; i < cfg_.partners.size(); ++i) {
+    if (channel != cfg_.partners[i].channel) continue;
+    uvms_msgs::vehicle_state_t m;
+    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode vehicle_state_t");
+    if (m.agent_id != cfg_.partners[i].agent_id) return reject(channel, "state of an unexpected agent");
+    if (!finiteArr(m.vehicle_pose.position, 3)) return reject(channel, "non-finite partner position");
+    PartnerSample s;
+    s.t_rx = clock_.now();
+    s.index = int(i);
+    for (int k = 0; k < 3; ++k) s.position[k] = m.vehicle_pose.position[k];
+    if (!io_.partners.push(s)) counters_.rejected.fetch_add(1);
     return;
   }
   if (lockstep_ && channel == ch.clock) {
@@ -383,7 +397,7 @@ void LcmIo::publishStatus(const CycleSample& s) {
   m.supervisor_age_s = s.supervisor_age;
   m.lcm_received = counters_.received.load();
   m.lcm_rejected = counters_.rejected.load();
-  m.telemetry_dropped = telemetry_dropped_seen_;
+  m.telemetry_dropped = telemetry_dropped_seen_.load();
   m.can_tx_frames = std::int64_t(s.bus.tx_frames);
   m.can_rx_frames = std::int64_t(s.bus.rx_frames);
   m.can_tx_dropped = std::int64_t(s.bus.tx_dropped);

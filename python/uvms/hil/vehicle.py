@@ -27,6 +27,10 @@ import numpy as np
 import yaml
 
 
+def _cross(a, b) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -207,9 +211,9 @@ class VehicleDynamics:
     def restoring(self, R: np.ndarray) -> np.ndarray:
         """Generalised force of weight and buoyancy on <v> (right-hand side)."""
         pr = self.params
-        fg = R.T @ np.array([0.0, 0.0, pr.weight])
-        fb = R.T @ np.array([0.0, 0.0, -pr.buoyancy])
-        return np.concatenate([fg + fb, np.cross(pr.r_g, fg) + np.cross(pr.r_b, fb)])
+        fg = R[2] * pr.weight  # R^T [0, 0, W]
+        fb = R[2] * -pr.buoyancy
+        return np.concatenate([fg + fb, _cross(pr.r_g, fg) + _cross(pr.r_b, fb)])
 
     def acceleration(self, R: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         rhs = tau + self.restoring(R) - self.coriolis(nu) @ nu - self.damping(nu)

@@ -85,6 +85,32 @@ TEST(DaemonConfig, ErrorsNameKeyAndProblem) {
   expectError("\ncan:\n", "\ncan_bus:\n", "can_bus", "unknown key");
 }
 
+TEST(DaemonConfig, Partners) {
+  const std::string base = shipped();
+  const DaemonConfig c = loadDaemonConfigString(
+      base +
+          "partners:\n  - {agent_id: 1, channel: UVMS_STATE_1}\n  - {agent_id: 2, channel: UVMS_STATE_2}\n",
+      "p.yaml", kConfig);
+  ASSERT_EQ(c.partners.size(), 2u);
+  EXPECT_EQ(c.partners[1].agent_id, 2);
+  EXPECT_EQ(c.partners[1].channel, "UVMS_STATE_2");
+  EXPECT_EQ(c.core.num_partners, 2);
+  auto bad = [&](const std::string& extra, const std::string& key, const std::string& problem) {
+    try {
+      loadDaemonConfigString(base + extra, "p.yaml", kConfig);
+      FAIL() << extra;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("p.yaml: " + key + ": " + problem), std::string::npos) << e.what();
+    }
+  };
+  bad("partners:\n  - {agent_id: 0, channel: X}\n", "partners[0].agent_id", "duplicate agent id 0");
+  bad("partners:\n  - {agent_id: 1}\n", "partners[0].channel", "missing");
+  bad("partners:\n  - {agent_id: 1, channel: UVMS_STATE}\n", "partners[0].channel",
+      "is our own state channel");
+  bad("partners:\n  - {agent_id: 1, channel: A, range: 3}\n", "partners[0].range", "unknown key");
+  bad("partners: 3\n", "partners", "must be a list");
+}
+
 TEST(DaemonConfig, MissingSectionsAndBadFiles) {
   EXPECT_THROW(loadDaemonConfig("/nonexistent/uvmsd.yaml"), std::invalid_argument);
   try {

@@ -8,6 +8,7 @@
 #include <uvms_msgs/lockstep_t.hpp>
 #include <uvms_msgs/navigation_t.hpp>
 #include <uvms_msgs/supervisor_command_t.hpp>
+#include <uvms_msgs/vehicle_state_t.hpp>
 #include <vector>
 
 #include "sim_hardware.hpp"
@@ -336,6 +337,24 @@ TEST_F(Core, OverrunInTheRealCycleKeepsTheSchedule) {
   EXPECT_TRUE(reported);
 }
 
+TEST_F(Core, PartnerPositionsReachTheController) {
+  cfg.num_partners = 2;
+  cfg.partner_timeout = 0.5;
+  core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+  PartnerSample p;
+  p.t_rx = t;
+  p.index = 1;
+  p.position[0] = 3.0;
+  ASSERT_TRUE(io->partners.push(p));
+  step();
+  EXPECT_EQ(core->partnersFresh(), 1);
+  EXPECT_EQ(ctl.context().num_partners, 1);
+  EXPECT_DOUBLE_EQ(ctl.context().partner_position[0].x(), 3.0);
+  steps(60);  // older than the timeout: no longer used
+  EXPECT_EQ(core->partnersFresh(), 0);
+  EXPECT_EQ(ctl.context().num_partners, 0);
+}
+
 TEST_F(Core, CycleDoesNotAllocate) {
   toRun();
   steps(50);  // warm up: phase switch bookkeeping, first transitions
@@ -469,6 +488,33 @@ TEST_F(Io, SupervisorCommandsAreValidated) {
   EXPECT_EQ(s.command, std::int8_t(supervisor_command_t::HOLD));
   EXPECT_FALSE(io->supervisor.pop(s));
   EXPECT_EQ(lcm->counters().rejected.load(), 2);
+}
+
+TEST(IoPartners, PartnerStatesAreDecodedAndChecked) {
+  control::Controller ctl(kConfig + "/mission_single.yaml");
+  auto io = std::make_unique<Handoff>();
+  DaemonConfig cfg = loadDaemonConfig(kConfig + "/uvmsd_single.yaml");
+  cfg.lcm.url = "memq://";
+  cfg.partners.push_back({4, "UVMS_STATE_4"});
+  ManualClock clock;
+  LcmIo lio(cfg, *io, clock, nullptr, ctl, LoopInfo{});
+  uvms_msgs::vehicle_state_t m{};
+  m.agent_id = 4;
+  m.vehicle_pose.position[1] = 2.5;
+  m.vehicle_pose.orientation[0] = 1.0;
+  std::vector<std::uint8_t> b(std::size_t(m.getEncodedSize()));
+  m.encode(b.data(), 0, int(b.size()));
+  lio.handleRaw("UVMS_STATE_4", b.data(), b.size());
+  m.agent_id = 5;  // wrong sender on that channel
+  m.encode(b.data(), 0, int(b.size()));
+  lio.handleRaw("UVMS_STATE_4", b.data(), b.size());
+  lio.handleRaw("UVMS_STATE_4", b.data(), 5);  // truncated
+  PartnerSample s;
+  ASSERT_TRUE(io->partners.pop(s));
+  EXPECT_EQ(s.index, 0);
+  EXPECT_DOUBLE_EQ(s.position[1], 2.5);
+  EXPECT_FALSE(io->partners.pop(s));
+  EXPECT_EQ(lio.counters().rejected.load(), 2);
 }
 
 TEST_F(Io, LockstepTicksAdvanceTheClockInOrder) {

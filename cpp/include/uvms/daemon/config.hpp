@@ -58,6 +58,12 @@ struct LcmConfig {
   LcmChannels channels;
 };
 
+// A cooperating vehicle: its uvmsd's vehicle_state_t channel (our own state channel is the exchange out).
+struct PartnerConfig {
+  int agent_id = 0;
+  std::string channel;
+};
+
 struct DaemonConfig {
   std::string source;  // the configuration file
   int agent_id = 0;
@@ -68,7 +74,8 @@ struct DaemonConfig {
   bool lockstep = false;  // clock.mode: lockstep (HIL) or monotonic (vehicle)
   LcmConfig lcm;
   CanConfig can;
-  CoreConfig core;  // timeouts, hold gains, feedback ranges, auto_run
+  CoreConfig core;                      // timeouts, hold gains, feedback ranges, auto_run
+  std::vector<PartnerConfig> partners;  // at most kMaxPartnerAgents
   double period() const noexcept { return 1.0 / rate_hz; }
 };
 

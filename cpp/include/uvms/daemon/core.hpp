@@ -60,6 +60,8 @@ struct CoreConfig {
   double max_angular_speed = 5.0;   // rad/s
   bool auto_run = false;            // start in RUN without a supervisor (bench, dry runs)
   bool require_supervisor = true;   // false: a silent supervisor does not hold the vehicle
+  int num_partners = 0;             // cooperating vehicles whose positions feed the controller
+  double partner_timeout = 2.0;     // s: an older partner position is not used
   HoldGains hold;
 };
 
@@ -96,6 +98,7 @@ class DaemonCore {
   const Vector6& wrench() const noexcept { return tau_; }
   const Isometry& holdPose() const noexcept { return hold_pose_; }
   bool navigationFresh() const noexcept { return nav_fresh_; }
+  int partnersFresh() const noexcept { return partners_fresh_; }
   std::uint64_t faultsDropped() const noexcept { return faults_dropped_; }
   std::uint64_t telemetryDropped() const noexcept { return telemetry_dropped_; }
   const CoreConfig& config() const noexcept { return cfg_; }
@@ -147,6 +150,10 @@ class DaemonCore {
   std::int64_t cycle_count_ = 0;
   std::int64_t misses_reported_ = 0;
   BusTotals bus_reported_;
+  PartnerSample partner_[kMaxPartnerAgents];
+  bool have_partner_[kMaxPartnerAgents] = {};
+  Vector3 partner_pos_[kMaxPartnerAgents];
+  int partners_fresh_ = 0;
   bool joint_fault_[kMaxJoints] = {};
   bool thruster_fault_[kMaxThrusters] = {};
 };

@@ -30,6 +30,14 @@ struct SupervisorSample {
   double goal_orientation[4] = {1, 0, 0, 0};
 };
 
+constexpr int kMaxPartnerAgents = 8;  // = tasks::kMaxPartners
+
+struct PartnerSample {
+  double t_rx = 0.0;
+  int index = 0;            // position in DaemonConfig::partners
+  double position[3] = {};  // partner vehicle origin, world frame
+};
+
 struct FaultEvent {
   double t = 0.0;
   std::int16_t code = 0;  // fault_report_t constants
@@ -85,6 +93,7 @@ struct CycleSample {
 struct Handoff {
   SpscQueue<NavSample, 64> navigation;         // I/O -> control
   SpscQueue<SupervisorSample, 64> supervisor;  // I/O -> control
+  SpscQueue<PartnerSample, 64> partners;       // I/O -> control
   SpscQueue<CycleSample, 16> cycles;           // control -> I/O
   SpscQueue<FaultEvent, 256> faults;           // control -> I/O
   SpscQueue<LockstepAck, 256> acks;            // control -> I/O

@@ -63,7 +63,7 @@ class LcmIo {
   void flushOutgoing();
 
   const IoCounters& counters() const noexcept { return counters_; }
-  void setTelemetryDropped(std::int64_t n) noexcept { telemetry_dropped_seen_ = n; }
+  void setTelemetryDropped(std::int64_t n) noexcept { telemetry_dropped_seen_.store(n); }
   // Lockstep ticks waiting for the control thread (queue control <- I/O: seq and time).
   SpscQueue<LockstepAck, 256>& ticks() noexcept { return ticks_; }
   lcm::LCM& lcm() noexcept { return *lcm_; }
@@ -94,7 +94,7 @@ class LcmIo {
   std::int64_t last_tick_seq_ = -1;
   CycleSample last_sample_;
   bool have_sample_ = false;
-  std::int64_t telemetry_dropped_seen_ = 0;
+  std::atomic<std::int64_t> telemetry_dropped_seen_{0};  // set by the control thread
   // names (configuration)
   std::vector<std::string> task_names_, task_types_, task_levels_, level_names_, action_names_, joint_names_;
   std::vector<int> arm_dof_;
