@@ -78,6 +78,18 @@ void BM_PrepareSingle(benchmark::State& st) {  // kinematics + all tasks + stack
   }
 }
 
+void BM_SolveSingle(benchmark::State& st) {  // the iCAT solve alone, at states along the mission
+  const std::vector<uvms::UvmsState> traj = trajectory("mission_single.yaml", 60.0);
+  uvms::control::Controller c(cfg("mission_single.yaml"));
+  const std::size_t k = static_cast<std::size_t>(st.range(0)) * traj.size() / 100;
+  for (std::size_t j = 0; j <= k; ++j) c.prepare(static_cast<double>(j) * 0.01, traj[j]);
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(c.solve());
+  }
+  st.counters["t"] = static_cast<double>(k) * 0.01;
+  st.counters["action"] = c.currentAction();
+}
+
 void BM_PrepareCoopAgent(benchmark::State& st) {  // what a cooperative agent runs before its two runs
   uvms::control::Controller c(cfg("agent_coop.yaml"));
   uvms::UvmsState s = c.startState();
@@ -96,5 +108,6 @@ BENCHMARK(BM_CycleSingle)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CycleDual)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_KinematicsSingle)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PrepareSingle)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SolveSingle)->Arg(10)->Arg(60)->Unit(benchmark::kMicrosecond);  // % of the first 60 s
 BENCHMARK(BM_PrepareCoopAgent)->Unit(benchmark::kMicrosecond);
 BENCHMARK_MAIN();
