@@ -101,6 +101,33 @@ def _active_tasks(sim, threshold: float = 0.1) -> list[str]:
     return out
 
 
+def _why_not_reached(s, rec, summ) -> str:
+    """A message saying how far the object is from the goal and why it is not there."""
+    from . import summary
+
+    ep, eo = summary.goal_errors(rec)
+    msg = (
+        f"final object error {summ['final_position_error_m']:.4g} m / "
+        f"{summ['final_orientation_error_rad']:.4g} rad (tolerance {s.options.goal_tolerance_m} m / "
+        f"{s.options.goal_tolerance_rad} rad)"
+    )
+    window = min(rec.steps - 1, max(1, int(round(5.0 / rec.info.dt))))
+    span = rec.t[-1] - rec.t[-1 - window] if window > 0 else 0.0
+    rate_p = (ep[-1 - window] - ep[-1]) / span if span > 0 else 0.0
+    rate_o = (eo[-1 - window] - eo[-1]) / span if span > 0 else 0.0
+    if rate_p > 1e-3 or rate_o > 1e-3:
+        msg += (
+            f"; the object was still approaching the goal ({rate_p:.3g} m/s, {rate_o:.3g} rad/s over the "
+            f"last {span:.3g} s): it needs a longer --duration than {s.options.duration:g} s"
+        )
+    else:
+        active = _active_tasks(s)
+        msg += "; the object stalled"
+        if active:
+            msg += ", higher-priority safety tasks still active at the end: " + ", ".join(active)
+    return msg + ". summary.json has reached: false."
+
+
 def run_sim(scenario: str, args: argparse.Namespace) -> int:
     """Runs one agent's mission and writes log.lcm, summary.json and the plots into args.out."""
     from . import plot, sim, summary
@@ -165,18 +192,7 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"  goal reached at t = {summ['time_to_goal_s']:.2f} s")
     else:
-        active = _active_tasks(s)
-        why = (
-            "; safety tasks still active at the end: " + ", ".join(active)
-            if active
-            else "; the goal was not reached within the duration"
-        )
-        print(
-            f"uvmsctl: goal NOT reached: final object error {summ['final_position_error_m']:.4g} m / "
-            f"{summ['final_orientation_error_rad']:.4g} rad (tolerance {s.options.goal_tolerance_m} m / "
-            f"{s.options.goal_tolerance_rad} rad){why}. summary.json has reached: false.",
-            file=sys.stderr,
-        )
+        print(f"uvmsctl: goal NOT reached: {_why_not_reached(s, rec, summ)}", file=sys.stderr)
     return EXIT_OK
 
 

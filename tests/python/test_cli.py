@@ -116,8 +116,9 @@ def test_other_reachable_goals(tmp_path, goal):
 @pytest.mark.parametrize(
     "goal, why",
     [
-        (("8", "5", "1", "180", "0", "0"), "safety tasks still active"),  # object upside down: stalls
-        (("300", "0", "1", "0", "0", "0"), "not reached"),  # too far for 120 s at <= 0.25 m/s
+        # object upside down: the safety tasks stop it short of the goal
+        (("8", "5", "1", "180", "0", "0"), "stalled, higher-priority safety tasks still active"),
+        (("300", "0", "1", "0", "0", "0"), "still approaching"),  # too far for 120 s at <= 0.25 m/s
     ],
 )
 def test_unreachable_goal_ends_with_reached_false(tmp_path, goal, why):
