@@ -124,7 +124,7 @@ def _why_not_reached(s, rec, summ) -> str:
         active = _active_tasks(s)
         msg += "; the object stalled"
         if active:
-            msg += ", higher-priority safety tasks still active at the end: " + ", ".join(active)
+            msg += ", higher-priority tasks still active at the end: " + ", ".join(active)
     return msg + ". summary.json has reached: false."
 
 

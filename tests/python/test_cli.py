@@ -116,8 +116,8 @@ def test_other_reachable_goals(tmp_path, goal):
 @pytest.mark.parametrize(
     "goal, why",
     [
-        # object upside down: the safety tasks stop it short of the goal
-        (("8", "5", "1", "180", "0", "0"), "stalled, higher-priority safety tasks still active"),
+        # object upside down: higher-priority tasks stop it short of the goal
+        (("8", "5", "1", "180", "0", "0"), "stalled, higher-priority tasks still active"),
         (("300", "0", "1", "0", "0", "0"), "still approaching"),  # too far for 120 s at <= 0.25 m/s
     ],
 )
@@ -217,3 +217,29 @@ def test_sim_coop_is_registered_when_coop_cli_exists():
         assert "coop" not in sub.choices
     else:
         assert "coop" in sub.choices
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path):
+    import os
+    import pty
+
+    cmd = [sys.executable, *(["-S"] if sys.flags.no_site else []), "-m", "uvms.cli"]
+    args = ["sim", "single", "--out", str(tmp_path), "--duration", "5", "--no-plots"]
+    pid, fd = pty.fork()
+    if pid == 0:  # child: stdout is the pty
+        os.execv(cmd[0], cmd + args)
+    chunks = []
+    while True:
+        try:
+            data = os.read(fd, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    _, status = os.waitpid(pid, 0)
+    out = b"".join(chunks).decode(errors="replace")
+    assert os.WEXITSTATUS(status) == 0, out
+    assert "\r[" in out and "100.0%" in out
+    r = run_cli(*args)  # not a terminal: no bar
+    assert r.returncode == 0 and "\r[" not in r.stdout and "%" not in r.stdout
