@@ -220,16 +220,12 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
 }
 
 void LcmIo::flushOutgoing() {
-  LockstepAck a;
-  while (io_.acks.pop(a)) {
-    uvms_msgs::lockstep_t m;
-    m.seq = a.seq;
-    m.agent_id = std::int16_t(cfg_.agent_id);
-    m.t = a.t;
-    m.utime = toUtime(a.t);
-    m.cycles = a.cycles;
-    lcm_->publish(cfg_.lcm.channels.clock_ack, &m);
-  }
+  // Acks are taken first and published last: the control thread queues a cycle's sample and faults
+  // before the ack of that cycle, so a simulator that waits for an ack has the cycle's status, state
+  // and fault reports already in its socket.
+  LockstepAck acks[64];
+  int n_acks = 0;
+  while (n_acks < 64 && io_.acks.pop(acks[n_acks])) ++n_acks;
   FaultEvent e;
   while (io_.faults.pop(e)) publishFault(e);
   CycleSample* s = &last_sample_;
@@ -248,6 +244,15 @@ void LcmIo::flushOutgoing() {
     }
   }
   (void)any;
+  for (int i = 0; i < n_acks; ++i) {
+    uvms_msgs::lockstep_t m;
+    m.seq = acks[i].seq;
+    m.agent_id = std::int16_t(cfg_.agent_id);
+    m.t = acks[i].t;
+    m.utime = toUtime(acks[i].t);
+    m.cycles = acks[i].cycles;
+    lcm_->publish(cfg_.lcm.channels.clock_ack, &m);
+  }
 }
 
 void LcmIo::publishFault(const FaultEvent& e) {
