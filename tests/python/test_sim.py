@@ -233,3 +233,23 @@ def test_joint_limits_hold_when_the_goal_needs_more(tmp_path):
     jl = rec.tasks["joint_limits"].activation
     assert jl.max() > 0.5, "the joint-limit task never engaged: the goal does not test the limits"
     assert overshoot <= 0.02
+
+
+def test_lcm_logplayer_replays_every_cycle(logged_run, tmp_path):
+    """The log is a standard LCM log: lcm-logplayer publishes all of it (into LCM's file provider)."""
+    import subprocess
+
+    _s, log = logged_run
+    player = shutil.which("lcm-logplayer")
+    assert player, "lcm-logplayer (Debian liblcm-bin) is part of the dev.sh set-up"
+    replay = tmp_path / "replay.lcm"
+    r = subprocess.run(
+        [player, "-s", "100000", "-l", f"file://{replay}?mode=w", str(log)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    rec = summary.read_log(str(replay))
+    assert rec.steps == 4000
+    assert np.array_equal(rec.q, summary.read_log(str(log)).q)
