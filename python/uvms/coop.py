@@ -1,0 +1,244 @@
+"""Cooperative transport by N >= 2 UVMS agents (algorithm.md section 8), over the C++ scenario runner.
+
+Each agent is its own controller (own model, own object-pose estimate, own hierarchy) running the
+two-run scheme; the agents exchange only encoded LCM messages (six numbers plus agent id and sequence
+number per cycle for the paper's policy, seven with mu, 28 for the extended policy, and one scale
+factor), in this process over LCM memq:// or over the simulated acoustic link.
+
+    run = CoopRun(agents=2, policy="weighted", log_path="out/log.lcm")
+    run.run()
+    summary = run.summary()      # the summary.json content
+    run.write(out_dir)           # summary.json, plots per agent and of the object path
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._core import coop as _coop
+from .sim import config_dir, goal_matrix
+
+Scenario = _coop.Scenario
+Exchange = _coop.Exchange
+encoded_size = _coop.encoded_size
+scale_encoded_size = _coop.scale_encoded_size
+combine = _coop.combine
+admissible_subspace = _coop.admissible_subspace
+
+POLICIES = ("mean", "weighted", "projected")
+SHIPPED = {2: "coop_2.yaml", 3: "coop_3.yaml"}
+
+
+def scenario_config(agents: int) -> Path:
+    """Scenario YAML shipped for `agents` vehicles (2 or 3)."""
+    if agents not in SHIPPED:
+        raise ValueError(
+            f"no shipped scenario for {agents} agents (shipped: {sorted(SHIPPED)}); pass --config"
+        )
+    return config_dir() / SHIPPED[agents]
+
+
+def _first_inside(t: np.ndarray, inside: np.ndarray) -> float | None:
+    if not inside.size or not inside[-1]:
+        return None
+    outside = np.nonzero(~inside)[0]
+    k = 0 if outside.size == 0 else int(outside[-1]) + 1
+    return float(t[k])
+
+
+class CoopRun:
+    """One cooperative run: the C++ Scenario plus summary and plots."""
+
+    def __init__(
+        self,
+        agents: int = 2,
+        policy: str | None = None,
+        config: str | os.PathLike | None = None,
+        goal: Sequence[float] | None = None,
+        dt: float | None = None,
+        duration: float | None = None,
+        log_path: str | os.PathLike | None = None,
+    ) -> None:
+        if agents < 2:
+            raise ValueError(f"at least 2 agents are needed, got {agents}")
+        if policy is not None and policy not in POLICIES:
+            raise ValueError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
+        self.config = Path(config) if config is not None else scenario_config(agents)
+        self.log_path = Path(log_path) if log_path is not None else None
+        self.scenario = Scenario(
+            str(self.config),
+            agents=agents,
+            policy=policy or "",
+            dt=dt if dt is not None else -1.0,
+            duration=duration if duration is not None else -1.0,
+            goal=goal_matrix(goal) if goal is not None else None,
+            log_path=str(self.log_path) if self.log_path is not None else "",
+        )
+        self.wall_time_s: float | None = None
+
+    @property
+    def agent_ids(self) -> list[int]:
+        return list(self.scenario.agent_ids)
+
+    def run(self, progress=None, chunks: int = 200) -> None:
+        s = self.scenario
+        start = time.perf_counter()
+        step = max(1, s.total_steps // chunks)
+        while not s.done:
+            s.run(step)
+            if progress is not None:
+                progress(s.steps_done, s.total_steps)
+        self.wall_time_s = time.perf_counter() - start
+        s.finish_log()
+
+    def records(self) -> list[dict[str, Any]]:
+        return [self.scenario.records(i) for i in range(self.scenario.num_agents)]
+
+    def summary(self) -> dict[str, Any]:
+        """summary.json: per-agent final errors (each from its own estimate) and the cooperation metrics,
+        plus the single-vehicle keys evaluated over all agents (worst case)."""
+        s = self.scenario
+        m = s.metrics
+        recs = self.records()
+        if not recs or recs[0]["steps"] == 0:
+            raise ValueError("summary: the run has no cycle")
+        ids = [str(r["id"]) for r in recs]
+        ep = {i: float(np.linalg.norm(r["position_error"][-1])) for i, r in zip(ids, recs)}
+        eo = {i: float(np.linalg.norm(r["orientation_error"][-1])) for i, r in zip(ids, recs)}
+        t = recs[0]["t"]
+        inside = np.ones(t.size, dtype=bool)
+        tilt_max = 0.0
+        ydot_step = 0.0
+        margin = np.inf
+        for r in recs:
+            inside &= (np.linalg.norm(r["position_error"], axis=1) <= s.goal_tolerance_m) & (
+                np.linalg.norm(r["orientation_error"], axis=1) <= s.goal_tolerance_rad
+            )
+            tilt_max = max(tilt_max, float(r["tilt"].max()))
+            y = np.hstack([r["qdot"], r["vehicle_velocity"]])
+            prev = np.vstack([np.zeros((1, y.shape[1])), y[:-1]])
+            ydot_step = max(ydot_step, float(np.linalg.norm(y - prev, axis=1).max()))
+            margin = min(margin, float(np.minimum(r["q"] - r["q_min"], r["q_max"] - r["q"]).min()))
+        xc = recs[0]["xc"]
+        out: dict[str, Any] = {
+            "scenario": "coop",
+            "agents": [int(i) for i in ids],
+            "policy": s.policy,
+            "final_position_error_m": ep,
+            "final_orientation_error_rad": eo,
+            "max_object_twist_mismatch": float(m["max_object_twist_mismatch"]),
+            "max_estimate_drift_m": float(m["max_estimate_drift_m"]),
+            "max_estimate_drift_rad": float(m["max_estimate_drift_rad"]),
+            "min_vehicle_distance_m": float(m["min_vehicle_distance_m"]),
+            "vvd_min_distance_m": float(m["vvd_min_distance_m"]),
+            "bytes_per_exchange_message": int(m["bytes_per_exchange_message"]),
+            "bytes_per_scale_message": int(m["bytes_per_scale_message"]),
+            "exchange_messages_logged": int(m["exchange_messages_logged"]),
+            "max_common_velocity_step": float(m["max_xc_step"]),
+            "max_projection_halves_mismatch": float(m["max_halves_mismatch"]),
+            "min_common_scale": float(m["min_scale"]),
+            "final_common_velocity_norm": float(np.linalg.norm(xc[-1])),
+            "exchange": {i: r["exchange"] for i, r in zip(ids, recs)},
+            "link": {i: r["link"] for i, r in zip(ids, recs)},
+            # single-vehicle keys, over all agents
+            "min_joint_margin_rad": margin,
+            "max_tilt_rad": tilt_max,
+            "max_tilt_after_2s_rad": float(m["max_tilt_after_2s_rad"]),
+            "tilt_bound_rad": float(s.tilt_bound),
+            "max_velocity_step": ydot_step,
+            "time_to_goal_s": _first_inside(t, inside),
+            "reached": bool(inside[-1]),
+            "steps": int(recs[0]["steps"]),
+            "dt": float(s.dt),
+            "wall_time_s": self.wall_time_s,
+            "failed_cycles": int(m["failed_cycles"]),
+        }
+        return out
+
+    def write(self, out_dir: str | os.PathLike, plots: bool = True) -> tuple[Path, list[Path]]:
+        """Writes summary.json and (optionally) the plots into out_dir; returns (summary path, plots)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        summ = self.summary()
+        p = out / "summary.json"
+        p.write_text(json.dumps(summ, indent=2) + "\n")
+        files: list[Path] = []
+        if plots:
+            files += plot_object_path(self, out / "object_path.png")
+            files += plot_cooperation(self, out / "cooperation.png")
+            if self.log_path is not None and self.log_path.is_file():
+                from . import plot
+
+                for i in self.agent_ids:
+                    files += plot.plot_log(self.log_path, out / f"agent_{i}", agent=i)
+        return p, files
+
+
+def plot_object_path(run: CoopRun, path: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = run.records()
+    fig = plt.figure(figsize=(8, 6))
+    ax = fig.add_subplot(111, projection="3d")
+    for r in recs:
+        o = r["object_position"]
+        v = r["vehicle_position"]
+        ax.plot(o[:, 0], o[:, 1], o[:, 2], label=f"object (estimate of agent {r['id']})")
+        ax.plot(v[:, 0], v[:, 1], v[:, 2], "--", label=f"vehicle {r['id']}")
+    g = run.scenario.goal[:3, 3]
+    ax.scatter([g[0]], [g[1]], [g[2]], marker="*", s=120, color="k", label="goal")
+    ax.set_xlabel("x north [m]")
+    ax.set_ylabel("y east [m]")
+    ax.set_zlabel("z down [m]")
+    ax.invert_zaxis()
+    ax.legend(fontsize=7)
+    ax.set_title("Cooperative transport: object and vehicle paths")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def plot_cooperation(run: CoopRun, path: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = run.records()
+    t = recs[0]["t"]
+    fig, axs = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    axs[0].plot(t, recs[0]["xc"])
+    axs[0].set_ylabel("common twist xdot_c")
+    axs[0].legend(["vx", "vy", "vz", "wx", "wy", "wz"], fontsize=7, ncol=6)
+    for r in recs:
+        axs[1].plot(t, np.linalg.norm(r["xstar"] - r["xc"], axis=1), label=f"|xdot*_{r['id']} - xdot_c|")
+        axs[2].plot(t, np.linalg.norm(r["position_error"], axis=1), label=f"agent {r['id']}")
+    axs[1].set_ylabel("own optimum vs common")
+    axs[1].legend(fontsize=7)
+    axs[2].set_ylabel("object position error [m]")
+    axs[2].set_yscale("log")
+    axs[2].legend(fontsize=7)
+    n = len(recs)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = np.linalg.norm(recs[i]["vehicle_position"] - recs[j]["vehicle_position"], axis=1)
+            axs[3].plot(t, d, label=f"d({recs[i]['id']},{recs[j]['id']})")
+    axs[3].axhline(run.scenario.metrics["vvd_min_distance_m"], color="r", ls=":", label="d_m")
+    axs[3].set_ylabel("vehicle distance [m]")
+    axs[3].set_xlabel("t [s]")
+    axs[3].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
