@@ -265,7 +265,7 @@ def read_log(path: str, agent: int | None = None) -> Records:
     import lcm
     from uvms_msgs import action_state_t, mission_info_t, task_state_t, vehicle_state_t
 
-    states, tasks, actions, mission = [], [], [], None
+    states, tasks, actions, missions = [], [], [], {}
     for ev in lcm.EventLog(str(path), "r"):
         ch = ev.channel
         if _channel_matches(ch, STATE_CHANNEL, None):
@@ -284,11 +284,11 @@ def read_log(path: str, agent: int | None = None) -> Records:
                 actions.append(m)
         elif _channel_matches(ch, MISSION_CHANNEL, None):
             m = mission_info_t.decode(ev.data)
-            if agent is None or m.agent_id == agent:
-                mission = m
+            missions.setdefault(int(m.agent_id), m)
     if not states:
         who = "" if agent is None else f" of agent {agent}"
         raise ValueError(f"{path}: no {STATE_CHANNEL} message{who}")
+    mission = missions.get(agent)
     tasks = [m for m in tasks if m.agent_id == agent]
     actions = [m for m in actions if m.agent_id == agent]
     for name, msgs in (("state", states), ("tasks", tasks), ("action", actions)):

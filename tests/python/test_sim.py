@@ -253,3 +253,29 @@ def test_lcm_logplayer_replays_every_cycle(logged_run, tmp_path):
     rec = summary.read_log(str(replay))
     assert rec.steps == 4000
     assert np.array_equal(rec.q, summary.read_log(str(log)).q)
+
+
+def test_read_log_separates_agents(tmp_path):
+    """A log with several agents (suffixed channels, as cooperation writes them): each read on its own."""
+    a_log, b_log = tmp_path / "a.lcm", tmp_path / "b.lcm"
+    sa = sim.Simulation("single", duration=2.0, log_path=a_log, agent_id=1)
+    sb = sim.Simulation("single", duration=3.0, log_path=b_log, agent_id=2, goal=(1, 2, 3, 0, 0, 0))
+    sa.run()
+    sb.run()
+    sa.flush_log()
+    sb.flush_log()
+    del sa, sb
+    merged = tmp_path / "merged.lcm"
+    dst = lcm.EventLog(str(merged), "w", overwrite=True)
+    streams = [
+        [(ev.timestamp, ev.channel + "_" + str(aid), ev.data) for ev in lcm.EventLog(str(p), "r")]
+        for p, aid in ((a_log, 1), (b_log, 2))
+    ]
+    for ts, ch, data in sorted(streams[0] + streams[1], key=lambda e: e[0]):
+        dst.write_event(ts, ch, data)
+    dst.close()
+    assert summary.log_agents(str(merged)) == [1, 2]
+    ra, rb = summary.read_log(str(merged), 1), summary.read_log(str(merged), 2)
+    assert ra.steps == 200 and rb.steps == 300
+    assert np.allclose(rb.info.goal_position, [1, 2, 3]) and np.allclose(ra.info.goal_position, [8, 5, 1])
+    assert summary.read_log(str(merged)).steps == 200  # default: the first agent
