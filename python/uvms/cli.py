@@ -156,6 +156,14 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
     except (ValueError, RuntimeError) as e:
         print(f"uvmsctl: error: {e}", file=sys.stderr)
         return EXIT_ERROR
+    arms = len(s.runner.arm_dof)
+    if arms != (1 if scenario == "single" else 2):
+        print(
+            f"uvmsctl: error: '{s.config}' describes a vehicle with {arms} arm(s); "
+            f"'sim {scenario}' needs {1 if scenario == 'single' else 2}",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
 
     progress = _Progress(enabled=not args.quiet)
     chunk = max(1, s.total_steps // 200)

@@ -166,6 +166,12 @@ def test_argument_validation(tmp_path, args, msg):
     assert msg in r.stderr
 
 
+def test_scenario_and_config_must_agree(tmp_path):
+    dual = Path(__file__).resolve().parents[2] / "config" / "mission_dual.yaml"
+    r = run_cli("sim", "single", "--out", str(tmp_path), "--config", str(dual), "--duration", "1")
+    assert r.returncode == 1 and "needs 1" in r.stderr
+
+
 def test_missing_out_is_a_usage_error():
     r = run_cli("sim", "single")
     assert r.returncode == 2 and "--out" in r.stderr
