@@ -145,6 +145,8 @@ void BM_DaemonLoop(benchmark::State& state) {
     }
     const LoopStats& s = loop.stats();
     report(state, s.wakeup, s.deadline_misses, s.cycles, s.cycleTimeMean(), s.cycle_time_max, rt.sched_fifo);
+    state.counters["skipped"] = double(s.skipped);
+    state.counters["final_mode_run"] = core.mode() == Mode::Run ? 1.0 : 0.0;  // the mission was in the loop
   }
 }
 
