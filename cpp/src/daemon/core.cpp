@@ -268,11 +268,11 @@ bool DaemonCore::checkFeedback(double t) noexcept {
 }
 
 void DaemonCore::enterHold(HoldReason r) noexcept {
-  if (mode_ == Mode::Run || !hold_pose_valid_) {
-    if (nav_fresh_) {
-      hold_pose_ = state_.wTv;
-      hold_pose_valid_ = true;
-    }
+  // Hold where the vehicle was last seen: state_.wTv is the latest valid navigation pose (kept while
+  // navigation is stale), so a hold that begins without navigation still holds the right place.
+  if ((mode_ == Mode::Run || !hold_pose_valid_) && have_nav_) {
+    hold_pose_ = state_.wTv;
+    hold_pose_valid_ = true;
   }
   hold_reason_ = r;
 }

@@ -238,6 +238,25 @@ TEST_F(Core, StaleNavigationHoldsAndResumes) {
   EXPECT_NE(findFault(fault_report_t::NAV_STALE, false), nullptr);
 }
 
+TEST_F(Core, HoldBegunWithoutNavigationHoldsTheLastKnownPose) {
+  toRun();
+  for (int i = 0; i < 20; ++i) {  // the vehicle moves while in RUN
+    pose.translation() += Vector3(0.01, 0.0, 0.0);
+    step();
+  }
+  const Vector3 last_seen = pose.translation();
+  nav_on = false;
+  ASSERT_GT(cyclesUntil([&] { return core->mode() == Mode::Hold; }, 100), 0);
+  sendSupervisor(supervisor_command_t::HOLD);
+  pose.translation() += Vector3(0.05, 0.0, 0.0);  // drifted while navigation was away
+  nav_on = true;
+  steps(2);
+  EXPECT_EQ(core->holdReason(), HoldReason::Commanded);
+  EXPECT_LT((core->holdPose().translation() - last_seen).norm(), 1e-12) << "not the pose of an older hold";
+  EXPECT_LT(core->vehicleReference()[0], 0.0) << "steers back against the drift";
+  EXPECT_LT(core->vehicleReference().head<3>().norm(), 0.05 * cfg.hold.position_gain + 1e-9);
+}
+
 TEST_F(Core, SilentSupervisorHolds) {
   toRun();
   supervisor_on = false;
