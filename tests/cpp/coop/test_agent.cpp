@@ -29,8 +29,9 @@ struct Pair {
   std::vector<std::unique_ptr<CoopAgent>> agents;
   std::vector<UvmsState> states;
 
-  explicit Pair(PolicyKind kind) {
+  explicit Pair(PolicyKind kind, OptimumKind optimum = OptimumKind::OneRun) {
     sc.policy.kind = kind;
+    sc.optimum = optimum;
     ScenarioOptions o;
     o.duration = 1.0;
     ref = std::make_unique<CoopScenario>(sc, o);
@@ -41,6 +42,7 @@ struct Pair {
       ac.partners = {sc.agents[static_cast<std::size_t>(1 - i)].id};
       ac.object = sc.object;
       ac.policy = sc.policy;
+      ac.optimum = sc.optimum;
       ac.has_goal = true;
       ac.goal = sc.goal;
       const double yaw =
@@ -192,15 +194,17 @@ TEST(CoopAgent, CycleIsAllocationFree) {
   // The real agent cycle (kinematics, tasks, both runs, exchange encode/decode/validation, combine,
   // re-tune, scale) over the simulated acoustic link, which does not allocate. Over LCM the same
   // cycle allocates only inside liblcm's publish/handle (CoopLink.MemqAllocatesInsideLiblcm).
-  for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
-    Pair p(k);
-    AcousticMedium medium(AcousticParams{});
-    AcousticLink la(medium), lb(medium);
-    for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
-    uvms::testing::AllocationCounter counter;
-    for (int n = 20; n < 120; ++n) p.cycle(0.01 * n, la, lb, 0.01);
-    EXPECT_EQ(counter.count(), 0u) << policyName(k);
-  }
+  for (OptimumKind opt : {OptimumKind::OneRun, OptimumKind::TwoRun})
+    for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
+      Pair p(k, opt);
+      AcousticMedium medium(AcousticParams{});
+      AcousticLink la(medium), lb(medium);
+      for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
+      uvms::testing::AllocationCounter counter;
+      for (int n = 20; n < 120; ++n) p.cycle(0.01 * n, la, lb, 0.01);
+      EXPECT_EQ(counter.count(), 0u) << policyName(k)
+                                     << (opt == OptimumKind::OneRun ? " one_run" : " two_run");
+    }
   // And the whole scenario step (all agents, records, metrics) without a log.
   ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
   sc.link = "acoustic";
