@@ -172,6 +172,13 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
         progress.update(s.steps_done, s.total_steps, s.time, s.current_action)
     progress.close()
     s.flush_log()
+    if s.runner.cycles_logged != s.steps_done:
+        print(
+            f"uvmsctl: error: only {s.runner.cycles_logged} of {s.steps_done} cycles reached {log_path} "
+            "(write error: disk full?)",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
     rec = s.records()
     bad = int((rec.status != 0).sum())
     try:
