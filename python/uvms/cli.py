@@ -207,6 +207,7 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"  goal reached at t = {summ['time_to_goal_s']:.2f} s")
     else:
+        sys.stdout.flush()
         print(f"uvmsctl: goal NOT reached: {_why_not_reached(s, rec, summ)}", file=sys.stderr)
     return EXIT_OK
 
