@@ -243,14 +243,16 @@ class Simulation:
             for n, v in d["tasks"].items()
         }
         n = d["steps"]
+        nq = int(sum(self.runner.arm_dof))
+        nl = len(self.runner.level_names)
         arms = len(self.runner.arm_dof)
         tpa = np.asarray(d["tool_per_arm"]).reshape(n, arms if arms > 1 else 0, 7)
         return _summary.Records(
             info=self.mission_info(),
             t=np.asarray(d["t"]),
             seq=np.arange(n),
-            q=np.asarray(d["q"]).reshape(n, -1),
-            qdot=np.asarray(d["qdot"]).reshape(n, -1),
+            q=np.asarray(d["q"]).reshape(n, nq),
+            qdot=np.asarray(d["qdot"]).reshape(n, nq),
             vehicle_position=np.asarray(d["vehicle_position"]).reshape(n, 3),
             vehicle_quaternion=np.asarray(d["vehicle_quaternion"]).reshape(n, 4),
             vehicle_velocity=np.asarray(d["vehicle_velocity"]).reshape(n, 6),
@@ -264,7 +266,7 @@ class Simulation:
             status=np.asarray(d["status"]),
             tasks=tasks,
             action=[names[a] if a >= 0 else "" for a in np.asarray(d["action"])],
-            level_activation=np.asarray(d["level_activation"]).reshape(n, -1),
+            level_activation=np.asarray(d["level_activation"]).reshape(n, nl),
             wall_time_s=self.wall_time_s,
         )
 

@@ -23,6 +23,10 @@ def test_step_by_step_exposes_state_and_every_task():
     assert {"joint_limits", "manipulability", "horizontal_attitude", "object"} <= set(names)
     assert s.steps_done == 0 and s.total_steps == 3000
     q_start = s.q.copy()
+    empty = s.records()
+    assert empty.steps == 0 and empty.q.shape == (0, 7)
+    with pytest.raises(ValueError, match="no cycle"):
+        s.summary()
     for _ in range(150):
         assert s.step() == "ok"
     assert s.steps_done == 150
