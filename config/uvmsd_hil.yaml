@@ -6,7 +6,7 @@ mission: mission_single.yaml        # control::Controller: model, tasks, hierarc
 # vehicle: vehicle_single.yaml      # thrusters + velocity controller; default: the mission's vehicle file
 
 loop:
-  rate_hz: 100                      # control rate (SYNC period of the drives); sustains 1000
+  rate_hz: 50                       # HIL: 50 Hz keeps the UML variant within minutes (vehicle: 100)
   realtime:
     sched_fifo: false               # lockstep: the simulator sets the pace
     priority: 80

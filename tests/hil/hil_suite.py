@@ -81,7 +81,7 @@ def test_mission(r: HilRunner, args) -> str:
 
 def _drive_fault(r: HilRunner, inject, code: int, name: str) -> str:
     to_run(r)
-    r.run_for(1.0)
+    r.run_for(0.5)
     expect(np.linalg.norm(joint_commands(r)) > 0, "no joint motion before the fault")
     t0 = r.t
     inject()
@@ -90,13 +90,17 @@ def _drive_fault(r: HilRunner, inject, code: int, name: str) -> str:
     n = cycles_until(r, lambda: bool(faults_with(r, code)), 100)
     expect(n > 0, f"{name}: no fault report")
     f = faults_with(r, code)[0]
-    detect_cycle = r.seq
-    m = cycles_until(r, lambda: r.mode == "FAULT" and np.all(joint_commands(r) == 0), 10)
-    expect(m >= 0, f"{name}: joints not zeroed / no FAULT")
-    cycles = (r.seq - detect_cycle) + 1  # the report itself was in the cycle before
+
+    # Cycles counted from the one that reported the fault (1 = safe in that very cycle): the drives have
+    # executed that cycle's RPDOs and SYNC when step() returns.
+    def safe():
+        return r.mode == "FAULT" and np.all(joint_commands(r) == 0)
+
+    cycles = 1 if safe() else 1 + cycles_until(r, safe, 10)
+    expect(cycles >= 1, f"{name}: joints not zeroed / no FAULT")
     zero_at = r.t
-    expect(cycles <= 3, f"{name}: zero joint commands {cycles} cycles after detection (> 3)")
-    r.run_for(1.0)
+    expect(cycles <= 3, f"{name}: joint commands zero and hold {cycles} cycles after detection (> 3)")
+    r.run_for(0.5)
     expect(r.mode == "FAULT" and np.all(joint_commands(r) == 0), f"{name}: fault not latched")
     return (
         f"report node={f.node_id} detail={f.detail} t_inject={t0:.2f} t_report={f.t:.2f} "
@@ -156,7 +160,7 @@ def test_invalid_feedback(r, args):
     node = r.joint_axes[1]["node_id"]
     r.drives.corrupt_position(node, 2**30)  # far outside the joint range
     n = cycles_until(r, lambda: r.mode == "HOLD" and np.all(joint_commands(r) == 0), 10)
-    expect(0 < n <= 3, f"safe output after {n} cycles")
+    expect(0 < n <= 3, f"safe output after {n} cycles")  # the first corrupted TPDO is read in cycle 1
     expect(r.status.hold_reason == "invalid feedback", f"hold reason '{r.status.hold_reason}'")
     expect(bool(faults_with(r, fault_report_t.FEEDBACK_INVALID)), "no FEEDBACK_INVALID report")
     r.drives.corrupt_position(node, None)
@@ -278,6 +282,8 @@ def test_realtime_loop(r: HilRunner, args) -> str:
 
 
 NO_DAEMON = {"realtime_loop"}  # tests that start their own processes
+# Wall-clock behaviour is measured on the host kernel only: inside user-mode Linux the timer is emulated.
+HOST_KERNEL_ONLY = {"realtime_loop"}
 
 TESTS = {
     "mission": test_mission,
@@ -301,6 +307,8 @@ def main() -> int:
     ap.add_argument("--mission-time", type=float, default=200.0)
     args = ap.parse_args()
     names = [n for n in TESTS if not args.only or n in args.only.split(",")]
+    if args.backend == "socketcan":
+        names = [n for n in names if n not in HOST_KERNEL_ONLY]
     passed = failed = 0
     for name in names:
         out = Path(args.out) / name if args.out else None
