@@ -40,12 +40,13 @@ Recorded record(const std::string& scenario, const std::string& policy, double d
   return r;
 }
 
-void coopCycle(benchmark::State& st, const std::string& policy) {
+void coopCycle(benchmark::State& st, const std::string& policy, const std::string& optimum = "") {
   const Recorded rec = record("coop_2.yaml", policy, 60.0);
   // A fresh 2-agent pair: agent 0 is timed; agent 1's proposals reach it over a zero-latency
   // acoustic link once, then are held (ZOH) - the combination costs the same.
   ScenarioOptions o;
   o.policy = policy;
+  o.optimum = optimum;
   o.duration = 1.0;
   CoopScenario s(loadScenario(cfg("coop_2.yaml")), o);
   s.run(10);
@@ -73,6 +74,10 @@ void BM_CoopAgentCycleMean(benchmark::State& st) {
 }
 void BM_CoopAgentCycleProjected(benchmark::State& st) {
   coopCycle(st, "projected");
+}
+// The paper's second-run optimum instead of the shipped one_run (no extra one-run solve).
+void BM_CoopAgentCycleWeightedTwoRunOptimum(benchmark::State& st) {
+  coopCycle(st, "weighted", "two_run");
 }
 
 // The same agent's hierarchy solved in one run (Controller::update: kinematics, tasks, iCAT).
@@ -115,6 +120,7 @@ void BM_CombineProjected(benchmark::State& st) {
 BENCHMARK(BM_CoopAgentCycleWeighted);
 BENCHMARK(BM_CoopAgentCycleMean);
 BENCHMARK(BM_CoopAgentCycleProjected);
+BENCHMARK(BM_CoopAgentCycleWeightedTwoRunOptimum);
 BENCHMARK(BM_SingleVehicleOneRunSameStates);
 BENCHMARK(BM_CombineProjected)->Arg(2)->Arg(3)->Arg(8);
 BENCHMARK_MAIN();
