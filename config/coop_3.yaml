@@ -11,7 +11,8 @@ mu_length_m: 0.0             # 0: plain 2-norm in mu; L > 0: diag(1,1,1,L,L,L)
 # solution (equals the paper's second run when activations are 0/1, check 13); two_run = the paper's
 # SECOND_RUN. Both re-tune with the FIRST_RUN map qdot = rho + P xdot_c. On this vehicle the second run
 # counts the partially active safety tasks (MAN, HA, VVD stay in their bands during the transport)
-# twice and the transport stalls short of the goal (two vehicles 8.7 mm, three 37 mm at 150 s), so the
+# twice and the transport creeps to the goal (two_run at 150 s: two vehicles 8.7 mm, 10.3 mm with the mean
+# policy; three vehicles 37 mm), so the
 # shipped default is one_run (2.1 mm / 2.1 mrad).
 optimum: one_run
 output_scaling: true         # one common output scale factor s = min_i s_i (8.5)
