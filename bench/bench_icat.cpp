@@ -4,6 +4,9 @@
 //   bench_icat --benchmark_format=json
 #include <benchmark/benchmark.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <cerrno>
 #include <cstdlib>
 #include <random>
@@ -188,8 +191,42 @@ void BM_ActionEvaluate(benchmark::State& st) {
   st.counters["allocs_per_cycle"] = static_cast<double>(allocs) / static_cast<double>(cycles);
 }
 
+// Calibration on this machine (the issue quotes ~33 us for a 13x13 JacobiSVD, ~6-8 us for a
+// SelfAdjointEigenSolver): compare the solve figures against these when the machine is loaded.
+void BM_Calib_SelfAdjointEigenSolver13(benchmark::State& st) {
+  Matrix A = Matrix::Random(13, 13);
+  A = A * A.transpose();
+  Eigen::SelfAdjointEigenSolver<Matrix> es(13);
+  for (auto _ : st) {
+    es.compute(A);
+    benchmark::DoNotOptimize(es.eigenvalues().data());
+  }
+}
+void BM_Calib_JacobiSVD13(benchmark::State& st) {
+  Matrix A = Matrix::Random(13, 13);
+  for (auto _ : st) {
+    Eigen::JacobiSVD<Matrix> svd(A, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    benchmark::DoNotOptimize(svd.singularValues().data());
+  }
+}
+void BM_Calib_LLT13(benchmark::State& st) {
+  Matrix A = Matrix::Random(13, 13);
+  A = A * A.transpose() + Matrix::Identity(13, 13);
+  Eigen::LLT<Matrix> llt(13);
+  for (auto _ : st) {
+    llt.compute(A);
+    benchmark::DoNotOptimize(llt.matrixLLT().data());
+  }
+}
+
 }  // namespace
 
+BENCHMARK(BM_Calib_SelfAdjointEigenSolver13)
+    ->Repetitions(5)
+    ->ReportAggregatesOnly(true)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Calib_JacobiSVD13)->Repetitions(5)->ReportAggregatesOnly(true)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Calib_LLT13)->Repetitions(5)->ReportAggregatesOnly(true)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Level_N13_m6)->Repetitions(10)->ReportAggregatesOnly(true)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Level_N13_m6_FirstLevel)
     ->Repetitions(10)

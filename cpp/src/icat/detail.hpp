@@ -58,6 +58,7 @@ struct LevelCore {
   SMat RVt;  // r x N
   SVec tmpm;
   SVec tmpN;
+  SVec v1, v2, v3;
   int idx[kMaxDim];
   int m = 0;  // active rows
   PsdSolver psd;
@@ -81,9 +82,25 @@ void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double
 void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
                   double w, LevelCore& c) noexcept;
 
+// Vector form used by solve(): delta = Q X2 W r = K r without forming X1, W or K (X1 and W are only
+// ever applied to the vector r). If needQUpdate, X2 and QX2 (for Q <- Q - QX2 G and the factors) are
+// formed as matrices; otherwise (final damping level) X2 is applied to a vector only.
+void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
+                       double w, LevelCore& c, const SVec& r, bool needQUpdate, SVec& delta) noexcept;
+
 template <typename Rhs, typename Out>
 void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs, Out& out) noexcept {
   const Eigen::Index d = Sm.rows();
+  if (d == 1) {
+    // 1 x 1: the eigenvalue is the entry itself (exactly the formula, no factorisation).
+    const double s0 = Sm(0, 0);
+    if (s0 > eta && s0 > 0.0)
+      ++choleskyCount;
+    else
+      ++eigenCount;
+    out = regInverse(s0, lambda, eta) * rhs;
+    return;
+  }
   shifted = Sm;
   shifted.diagonal().array() -= eta;
   llt.compute(shifted);

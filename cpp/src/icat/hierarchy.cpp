@@ -151,6 +151,7 @@ struct HierarchyData::Workspace {
   SMat Q;
   SVec rho;
   SVec delta;
+  SVec r;
   SVec hi, lo;  // saturation budget
 };
 
@@ -241,11 +242,12 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
   }
   int processed = 0;
 
-  auto applyIncrement = [&]() noexcept {
-    // delta = K (xref - J rho) on the active rows.
-    c.tmpm.resize(c.m);
-    c.tmpm.noalias() = c.xc - c.Jc * w.rho;
-    w.delta.noalias() = c.Kc * c.tmpm;
+  // delta = K (xref - J rho) on the active rows, then optional saturation, rho += delta.
+  auto applyIncrement = [&](const Regularisation& reg, const detail::Factors* fac, bool qId,
+                            bool needQ) noexcept {
+    w.r.resize(c.m);
+    w.r.noalias() = c.xc - c.Jc * w.rho;
+    detail::computeLevelDelta(w.Q, qId, fac, reg, model.w(), c, w.r, needQ, w.delta);
     if (sat.enabled) {
       const double s = saturationFactor(w.delta.data(), w.hi.data(), w.lo.data(), N);
       w.delta *= s;
@@ -263,8 +265,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
     detail::gatherActive(l.J, l.a, aT, l.xref.data(), c);
     if (c.m > 0) {
       ++processed;
-      detail::computeLevel(w.Q, qIsIdentity, &f, model.level(k).reg, model.w(), c);
-      applyIncrement();
+      applyIncrement(model.level(k).reg, &f, qIsIdentity, true);
       // E_new = E + (Q X2) G: append the factors while r stays below N.
       if (f.valid) {
         if (f.r + c.m < N) {
@@ -291,8 +292,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
     c.a32.setOnes(N);
     c.xc.setZero(N);
     for (int i = 0; i < N; ++i) c.idx[i] = i;
-    detail::computeLevel(w.Q, false, nullptr, model.damping(), model.w(), c);
-    applyIncrement();
+    applyIncrement(model.damping(), nullptr, false, false);
     ++processed;
   }
   if (sat.enabled) {

@@ -110,4 +110,107 @@ void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const
   c.Kc.noalias() = c.QX2 * c.Wc;
 }
 
+void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
+                       double w, LevelCore& c, const SVec& r, bool needQUpdate, SVec& delta) noexcept {
+  const Eigen::Index N = Q.rows();
+  const Eigen::Index m = c.m;
+  const double lam = reg.lambda;
+  const double eta = reg.eta;
+
+  if (qIsIdentity) {
+    c.Gc = c.Jc;
+  } else {
+    c.Gc.resize(m, N);
+    c.Gc.noalias() = c.Jc * Q;
+  }
+  c.F = c.sa.asDiagonal() * c.Gc;
+
+  // s = A^(3/2) r, so that G^T A^2 r = F^T s.
+  c.tmpm = c.a32.cwiseProduct(r);
+
+  // t1 = X1 r = pinv_reg(B + w E^T E) F^T s.
+  c.v1.resize(N);
+  const bool x1IsX2 = qIsIdentity || w == 0.0;
+  if (x1IsX2) {
+    // computed below together with X2
+  } else if (factors && factors->valid && m + factors->r < N) {
+    const int rr = factors->r;
+    const Eigen::Index p = m + rr;
+    c.qr.compute(factors->U.leftCols(rr));
+    c.RVt.resize(rr, N);
+    c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(rr, rr).triangularView<Eigen::Upper>() *
+                      factors->V.leftCols(rr).transpose();
+    c.Y.resize(p, N);
+    c.Y.topRows(m) = c.F;
+    c.Y.bottomRows(rr) = std::sqrt(w) * c.RVt;
+    c.S.resize(p, p);
+    c.S.noalias() = c.Y * c.Y.transpose();
+    c.v2.setZero(p);
+    c.v2.head(m) = c.tmpm;
+    c.v3.resize(p);
+    c.psd.apply(c.S, lam, eta, c.v2, c.v3);
+    c.v1.noalias() = c.Y.transpose() * c.v3;
+  } else {
+    c.E = -Q;
+    c.E.diagonal().array() += 1.0;
+    c.S.resize(N, N);
+    c.S.noalias() = c.F.transpose() * c.F;
+    c.S.noalias() += w * (c.E.transpose() * c.E);
+    c.v2.resize(N);
+    c.v2.noalias() = c.F.transpose() * c.tmpm;
+    c.psd.apply(c.S, lam, eta, c.v2, c.v1);
+  }
+
+  if (needQUpdate || x1IsX2) {
+    // X2 as a matrix (needed for Q <- Q - Q X2 G), then t1 = X2 r if X1 = X2.
+    c.X2.resize(N, m);
+    if (m < N) {
+      c.S.resize(m, m);
+      c.S.noalias() = c.F * c.F.transpose();
+      c.rhs = c.a32.asDiagonal().toDenseMatrix();
+      c.Z.resize(m, m);
+      c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
+      c.X2.noalias() = c.F.transpose() * c.Z;
+    } else {
+      c.S.resize(N, N);
+      c.S.noalias() = c.F.transpose() * c.F;
+      c.rhs.resize(N, m);
+      c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
+      c.psd.apply(c.S, lam, eta, c.rhs, c.X2);
+    }
+    if (x1IsX2) c.v1.noalias() = c.X2 * r;
+    // wv = W r = G t1; delta = Q X2 wv.
+    c.v2.resize(m);
+    c.v2.noalias() = c.Gc * c.v1;
+    if (qIsIdentity) {
+      c.QX2 = c.X2;
+    } else {
+      c.QX2.resize(N, m);
+      c.QX2.noalias() = Q * c.X2;
+    }
+    delta.noalias() = c.QX2 * c.v2;
+    return;
+  }
+  // No Q update (damping level): delta = Q X2 (G t1) with X2 applied to a vector only:
+  // X2 v = pinv_reg(F^T F) F^T A^(3/2) v.
+  c.v2.resize(m);
+  c.v2.noalias() = c.Gc * c.v1;
+  c.tmpm = c.a32.cwiseProduct(c.v2);
+  c.v3.resize(N);
+  if (m < N) {
+    c.S.resize(m, m);
+    c.S.noalias() = c.F * c.F.transpose();
+    c.v2.resize(m);
+    c.psd.apply(c.S, lam, eta, c.tmpm, c.v2);
+    c.v3.noalias() = c.F.transpose() * c.v2;
+  } else {
+    c.S.resize(N, N);
+    c.S.noalias() = c.F.transpose() * c.F;
+    c.v2.resize(N);
+    c.v2.noalias() = c.F.transpose() * c.tmpm;
+    c.psd.apply(c.S, lam, eta, c.v2, c.v3);
+  }
+  delta.noalias() = Q * c.v3;
+}
+
 }  // namespace uvms::icat::detail
