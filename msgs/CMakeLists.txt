@@ -20,3 +20,26 @@ add_dependencies(uvms_msgs uvms_msgs_gen)
 target_include_directories(uvms_msgs SYSTEM INTERFACE ${_cpp_out})
 target_link_libraries(uvms_msgs INTERFACE PkgConfig::LCM)
 set(UVMS_MSGS_PYTHON_DIR ${_py_out} PARENT_SCOPE)
+
+# Optional (not built by default): uvms_msgs.jar, the Java classes lcm-spy needs to decode our types.
+#   cmake --build BUILD --target uvms_msgs_jar
+#   CLASSPATH=BUILD/msgs/uvms_msgs.jar lcm-spy   (or lcm-logplayer-gui)
+find_package(Java COMPONENTS Development QUIET)
+find_file(UVMS_LCM_JAR lcm.jar PATHS /usr/share/java /usr/local/share/java
+          ${Python_SITELIB}/share/java $ENV{VIRTUAL_ENV}/lib/python3.11/site-packages/share/java
+          ${PROJECT_SOURCE_DIR}/.venv/lib/python3.11/site-packages/share/java NO_DEFAULT_PATH)
+if(Java_JAVAC_EXECUTABLE AND Java_JAR_EXECUTABLE AND UVMS_LCM_JAR)
+  set(_java_out ${CMAKE_CURRENT_BINARY_DIR}/java)
+  set(_jar ${CMAKE_CURRENT_BINARY_DIR}/uvms_msgs.jar)
+  add_custom_command(
+    OUTPUT ${_jar}
+    COMMAND ${CMAKE_COMMAND} -E remove_directory ${_java_out}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${_java_out}/src ${_java_out}/classes
+    COMMAND ${LCM_GEN} --java --jpath ${_java_out}/src ${UVMS_LCM_FILES}
+    COMMAND ${Java_JAVAC_EXECUTABLE} -nowarn -cp ${UVMS_LCM_JAR} -d ${_java_out}/classes
+            ${_java_out}/src/uvms_msgs/*.java
+    COMMAND ${Java_JAR_EXECUTABLE} cf ${_jar} -C ${_java_out}/classes .
+    DEPENDS ${UVMS_LCM_FILES}
+    COMMENT "lcm-gen --java + javac: uvms_msgs.jar for lcm-spy")
+  add_custom_target(uvms_msgs_jar DEPENDS ${_jar})
+endif()
