@@ -2,6 +2,9 @@
 // at least 500x faster than real time. Reported as counters: realtime_factor = simulated s / wall s.
 // Also: one runner step (controller cycle + records + log) and the controller cycle alone, to show
 // where the time goes.
+// Measured 2026-12-12 (2-core VM, load ~3): single 120 s mission 0.41 s = 293x real time (264x with the
+// LCM log), dual 0.59 s = 204x; controller cycle 46 us of the ~34 us/step average. The runner itself
+// (records, log) is a few percent: the 500x target needs a ~2x faster controller cycle (iCAT solve).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
