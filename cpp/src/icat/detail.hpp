@@ -63,6 +63,8 @@ struct LevelCore {
   int m = 0;  // active rows
   PsdSolver psd;
   Eigen::HouseholderQR<SMat> qr;
+  Eigen::LLT<SMat> lltR;
+  SMat UtU;
 };
 
 // Dense I - Q factored as U V^T (shortcut (4)); valid while r < N.

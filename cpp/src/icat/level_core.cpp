@@ -71,10 +71,19 @@ void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const
     // Factored form (4): E = U V^T, R^T R = U^T U, Y = [F; sqrt(w) R V^T], B + w E^T E = Y^T Y.
     const int r = factors->r;
     const Eigen::Index p = m + r;
-    c.qr.compute(factors->U.leftCols(r));
+    // Any R with R^T R = U^T U gives the same Y^T Y: Cholesky of the r x r Gram matrix (cheap), with
+    // the Householder QR of U as the fallback when U is numerically rank deficient.
+    c.UtU.resize(r, r);
+    c.UtU.noalias() = factors->U.leftCols(r).transpose() * factors->U.leftCols(r);
+    c.lltR.compute(c.UtU);
     c.RVt.resize(r, N);
-    c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>() *
-                      factors->V.leftCols(r).transpose();
+    if (c.lltR.info() == Eigen::Success) {
+      c.RVt.noalias() = c.lltR.matrixU() * factors->V.leftCols(r).transpose();
+    } else {
+      c.qr.compute(factors->U.leftCols(r));
+      c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>() *
+                        factors->V.leftCols(r).transpose();
+    }
     c.Y.resize(p, N);
     c.Y.topRows(m) = c.F;
     c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
@@ -136,10 +145,19 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   } else if (factors && factors->valid && m + factors->r < N) {
     const int rr = factors->r;
     const Eigen::Index p = m + rr;
-    c.qr.compute(factors->U.leftCols(rr));
+    // Any R with R^T R = U^T U gives the same Y^T Y: Cholesky of the r x r Gram matrix (cheap), with
+    // the Householder QR of U as the fallback when U is numerically rank deficient.
+    c.UtU.resize(rr, rr);
+    c.UtU.noalias() = factors->U.leftCols(rr).transpose() * factors->U.leftCols(rr);
+    c.lltR.compute(c.UtU);
     c.RVt.resize(rr, N);
-    c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(rr, rr).triangularView<Eigen::Upper>() *
-                      factors->V.leftCols(rr).transpose();
+    if (c.lltR.info() == Eigen::Success) {
+      c.RVt.noalias() = c.lltR.matrixU() * factors->V.leftCols(rr).transpose();
+    } else {
+      c.qr.compute(factors->U.leftCols(rr));
+      c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(rr, rr).triangularView<Eigen::Upper>() *
+                        factors->V.leftCols(rr).transpose();
+    }
     c.Y.resize(p, N);
     c.Y.topRows(m) = c.F;
     c.Y.bottomRows(rr) = std::sqrt(w) * c.RVt;
