@@ -21,13 +21,14 @@ for run in range(2):
     r = HilRunner(backend="udpmc", uvmsd=sys.argv[2])
     r.start()
     modes = []
-    for k in range(250):
+    n = int(round(2.5 / r.dt))
+    for k in range(n):
         r.step()
         if not modes or modes[-1] != r.mode:
             modes.append(r.mode)
     out.append({"p": r.vehicle.p.tolist(), "q": r.joint_positions().tolist(), "t": r.t, "modes": modes,
                 "cycles": r.status.cycles, "misses": r.status.deadline_misses, "lockstep": r.status.lockstep,
-                "rejected": r.status.lcm_rejected})
+                "rejected": r.status.lcm_rejected, "n": n})
     r.stop()
 print(json.dumps(out))
 """
@@ -50,9 +51,9 @@ def test_lockstep_runs_are_reproducible():
     assert a["modes"][0] == "INIT" and a["modes"][-1] == "RUN", a["modes"]
     assert a["t"] == b["t"] and abs(a["t"] - 2.5) < 1e-9
     assert a["lockstep"] and a["misses"] == 0 and a["rejected"] == 0
-    # 251 cycles (t = 0 and one per tick); the status carries the loop statistics as of the start of its
-    # cycle, so the last one counts the 250 before it.
-    assert a["cycles"] == b["cycles"] == 250
+    # n + 1 cycles (t = 0 and one per tick); the status carries the loop statistics as of the start of
+    # its cycle, so the last one counts the n before it.
+    assert a["cycles"] == b["cycles"] == a["n"]
     # Bit-identical trajectories: the interleaving of CAN frames, LCM messages and cycles is fixed.
     assert a["p"] == b["p"]
     assert a["q"] == b["q"]
