@@ -1,11 +1,17 @@
 // Cooperative agent: the real cycle over real links, allocation-free, and robust to bad messages.
 #include <gtest/gtest.h>
+#include <sched.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <string>
 #include <uvms_msgs/coop_twist_mu_t.hpp>
+#include <uvms_msgs/coop_twist_t.hpp>
 #include <vector>
 
 #include "support/alloc_counter.hpp"
@@ -247,4 +253,172 @@ TEST(CoopAgent, ConfigurationErrorsThrow) {
   EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);  // two arms
   ac.mission_file = cfg("no_such_file.yaml");
   EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);
+}
+
+namespace {
+
+// Forwards cooperation channels to an agent's exchange and records partner positions sent on a
+// side channel (the "low-rate exchange" of the partner position for the vehicle-distance task).
+struct ProcessSink final : MessageSink {
+  Exchange* ex = nullptr;
+  int partner = -1;
+  int32_t posSeq = -1;
+  Vector3 pos = Vector3::Zero();
+  void onMessage(const char* ch, const uint8_t* d, int n) noexcept override {
+    if (std::strcmp(ch, "TEST_POSITION") == 0) {
+      uvms_msgs::coop_twist_t m;
+      if (m.decode(d, 0, n) == n && m.agent_id == partner && m.seq > posSeq) {
+        posSeq = m.seq;
+        pos = Vector3(m.xdot[0], m.xdot[1], m.xdot[2]);
+      }
+      return;
+    }
+    ex->receive(ch, d, n);
+  }
+};
+
+// Runs agent `me` of a Pair alone in this process over udpm for `cycles` cycles, waiting (bounded)
+// for the partner's messages of each cycle. While waiting it re-sends every message of the current
+// cycle (and the previous cycle's scale), so a partner that subscribed late or lost a datagram still
+// gets them; the receivers drop the repeats as duplicates. Returns 0 and the final state, or an error.
+int runOneAgentProcess(int me, int cycles, UvmsState* finalState) {
+  Pair p(PolicyKind::Weighted);
+  CoopAgent& a = *p.agents[static_cast<std::size_t>(me)];
+  LcmBus bus("udpm://239.255.76.67:7668?ttl=0", ".*");
+  LcmLink link(bus);
+  ProcessSink sink;
+  sink.ex = &a.exchange();
+  sink.partner = p.agents[static_cast<std::size_t>(1 - me)]->id();
+  UvmsState& s = p.states[static_cast<std::size_t>(me)];
+  std::vector<std::pair<std::string, std::vector<uint8_t>>> outbox;
+  auto post = [&](const std::string& ch, const uint8_t* d, int n) {
+    outbox.emplace_back(ch, std::vector<uint8_t>(d, d + n));
+    link.send(ch.c_str(), d, n, 0.0);
+  };
+  auto waitFor = [&](auto done) {
+    for (int k = 0; k < 20000; ++k) {
+      link.receive(0.0, sink);
+      if (done()) return true;
+      if (k % 50 == 49)
+        for (const auto& m : outbox)
+          link.send(m.first.c_str(), m.second.data(), static_cast<int>(m.second.size()), 0.0);
+      usleep(200);
+    }
+    return false;
+  };
+  for (int n = 0; n < cycles; ++n) {
+    const double t = 0.01 * n;
+    if (!outbox.empty()) outbox.erase(outbox.begin(), outbox.end() - 1);  // keep the previous scale
+    uvms_msgs::coop_twist_t pm{};
+    pm.agent_id = static_cast<int16_t>(a.id());
+    pm.seq = n;
+    for (int i = 0; i < 3; ++i) pm.xdot[i] = s.wTv.translation()(i);
+    std::vector<uint8_t> buf(static_cast<std::size_t>(pm.getEncodedSize()));
+    pm.encode(buf.data(), 0, static_cast<int>(buf.size()));
+    post("TEST_POSITION", buf.data(), static_cast<int>(buf.size()));
+    if (!waitFor([&] { return sink.posSeq >= n; })) return 100 + n % 100;
+    a.setPartnerPositions(&sink.pos, 1);
+    if (!ok(a.optimise(t, s))) return 2;
+    const Exchange& ex = a.exchange();
+    post(ex.twistChannel(), ex.proposalBytes(), ex.proposalSize());
+    if (!waitFor([&] { return ex.freshProposals(n) == 1; })) return 3;
+    if (!ok(a.coordinate())) return 4;
+    post(ex.scaleChannel(), ex.scaleBytes(), ex.scaleSize());
+    if (!waitFor([&] { return ex.freshScales(n) == 1; })) return 5;
+    if (!ok(a.finish())) return 6;
+    if (!ok(integrate(a.model(), s, a.last().ydot, 0.01))) return 7;
+  }
+  // Linger: the partner may still wait for our last scale.
+  for (int k = 0; k < 10; ++k) {
+    for (const auto& m : outbox)
+      link.send(m.first.c_str(), m.second.data(), static_cast<int>(m.second.size()), 0.0);
+    link.receive(0.0, sink);
+    usleep(20000);
+  }
+  *finalState = s;
+  return 0;
+}
+
+}  // namespace
+
+TEST(CoopAgent, TwoProcessesOverUdpmMatchOneProcess) {
+  // The same agents, one per process, talking over udpm:// inside a private network namespace, give
+  // bit-identical states to the in-process run over memq:// (only bytes cross the link).
+  constexpr int kCycles = 150;
+  Pair ref(PolicyKind::Weighted);
+  {
+    LcmBus bus("memq://");
+    LcmLink la(bus), lb(bus);
+    for (int n = 0; n < kCycles; ++n) ASSERT_EQ(ref.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
+  }
+  int pipefd[2];
+  ASSERT_EQ(pipe(pipefd), 0);
+  const uid_t uid = getuid();
+  const gid_t gid = getgid();
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    close(pipefd[0]);
+    if (unshare(CLONE_NEWUSER | CLONE_NEWNET) != 0) _exit(10);
+    {
+      std::ofstream("/proc/self/setgroups") << "deny";
+      std::ofstream("/proc/self/uid_map") << "0 " << uid << " 1";
+      std::ofstream("/proc/self/gid_map") << "0 " << gid << " 1";
+    }
+    if (std::system("ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo") !=
+        0)
+      _exit(11);
+    const pid_t other = fork();
+    if (other < 0) _exit(12);
+    UvmsState fin;
+    const int me = other == 0 ? 1 : 0;
+    int rc = 0;
+    try {
+      rc = runOneAgentProcess(me, kCycles, &fin);
+    } catch (const std::exception&) {
+      rc = 13;
+    }
+    if (rc == 0) {
+      // Each process reports its own final state: q then the 4x4 pose.
+      const int n = static_cast<int>(fin.q.size());
+      std::vector<double> out(static_cast<std::size_t>(n + 16 + 1));
+      out[0] = me;
+      for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(1 + i)] = fin.q(i);
+      for (int i = 0; i < 16; ++i) out[static_cast<std::size_t>(1 + n + i)] = fin.wTv.matrix().data()[i];
+      if (write(pipefd[1], out.data(), out.size() * sizeof(double)) !=
+          static_cast<ssize_t>(out.size() * sizeof(double)))
+        rc = 14;
+    }
+    if (other != 0) {
+      int st = 0;
+      waitpid(other, &st, 0);
+      if (rc == 0 && (!WIFEXITED(st) || WEXITSTATUS(st) != 0))
+        rc = WIFEXITED(st) ? 200 + WEXITSTATUS(st) % 50 : 250;
+    }
+    _exit(rc);
+  }
+  close(pipefd[1]);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0)
+      << "10/11: namespace setup, 100+n: no partner position at cycle n, 2-7: cycle "
+         "phase failed, 2xx: the other process failed";
+  const int nq = static_cast<int>(ref.states[0].q.size());
+  std::vector<double> rec(static_cast<std::size_t>(nq + 17));
+  int seen = 0;
+  while (read(pipefd[0], rec.data(), rec.size() * sizeof(double)) ==
+         static_cast<ssize_t>(rec.size() * sizeof(double))) {
+    const int me = static_cast<int>(rec[0]);
+    ASSERT_TRUE(me == 0 || me == 1);
+    const UvmsState& r = ref.states[static_cast<std::size_t>(me)];
+    for (int i = 0; i < nq; ++i)
+      EXPECT_EQ(rec[static_cast<std::size_t>(1 + i)], r.q(i)) << "agent " << me << " q" << i;
+    for (int i = 0; i < 16; ++i)
+      EXPECT_EQ(rec[static_cast<std::size_t>(1 + nq + i)], r.wTv.matrix().data()[i])
+          << "agent " << me << " pose " << i;
+    ++seen;
+  }
+  close(pipefd[0]);
+  EXPECT_EQ(seen, 2);
 }
