@@ -198,6 +198,25 @@ def test_bus_errors(r, args):
     return f"injected={injected} counted={counted} malformed/overruns/error_frames={after}"
 
 
+def test_frame_overruns(r: HilRunner, args) -> str:
+    """A burst of frames larger than the daemon's socket receive queue while it waits for the next tick:
+    the kernel drops frames and the bus reports them (SO_RXQ_OVFL) as overruns; the daemon survives."""
+    import can as _can
+
+    to_run(r)
+    before = r.status.can_rx_overruns
+    burst = 3000
+    junk = _can.Message(arbitration_id=0x7F0, is_extended_id=False, data=bytes(8))
+    for _ in range(burst):
+        r.drives.bus.send(junk)
+    r.run_for(0.5)
+    expect(r.proc.poll() is None, "uvmsd died")
+    lost = r.status.can_rx_overruns - before
+    expect(lost > 0, f"no overruns counted after a burst of {burst} frames")
+    expect(bool(faults_with(r, fault_report_t.BUS_ERROR, active=None)), "no BUS_ERROR report")
+    return f"burst={burst} overruns={lost} mode_after={r.mode}"
+
+
 def test_realtime_loop(r: HilRunner, args) -> str:
     """The shipped vehicle configuration on the wall clock: uvmsd --monotonic (SCHED_FIFO + mlockall when
     permitted) against the drives running in real time as their own process; the daemon configures them
@@ -294,6 +313,7 @@ TESTS = {
     "invalid_feedback": test_invalid_feedback,
     "malformed_lcm": test_malformed_lcm,
     "bus_errors": test_bus_errors,
+    "frame_overruns": test_frame_overruns,
     "realtime_loop": test_realtime_loop,
 }
 
