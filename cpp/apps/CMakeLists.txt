@@ -1,7 +1,7 @@
 # uvmsd, the vehicle daemon, and its installation (cmake --install): binary, systemd unit, example
 # configurations (the daemon configuration, the mission, the vehicle description and the arm URDF).
 include(GNUInstallDirs)
-add_executable(uvmsd uvmsd.cpp)
+add_executable(uvmsd uvmsd.cpp cycle_allocations.cpp)
 target_link_libraries(uvmsd PRIVATE uvms_daemon uvms_warnings)
 
 set(UVMS_SYSCONF_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/uvms)

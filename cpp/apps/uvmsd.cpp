@@ -6,6 +6,7 @@
 #include <exception>
 #include <string>
 
+#include "cycle_allocations.hpp"
 #include "uvms/daemon/config.hpp"
 #include "uvms/daemon/daemon.hpp"
 
@@ -37,6 +38,8 @@ void usage(std::FILE* f) {
 int main(int argc, char** argv) {
   std::string config, check;
   uvms::daemon::DaemonOptions opt;
+  opt.arm_allocation_monitor = &uvmsd::armCycleAllocations;
+  opt.allocation_count = &uvmsd::cycleAllocations;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* name) -> std::string {

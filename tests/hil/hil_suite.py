@@ -340,6 +340,12 @@ def main() -> int:
             if name not in NO_DAEMON:
                 r.start()
             info = TESTS[name](r, args)
+            if name not in NO_DAEMON:
+                # uvmsd counts heap allocations inside its control cycles (real CAN, real controller).
+                r.step()
+                n_alloc = r.status.cycle_allocations
+                expect(n_alloc == 0, f"{n_alloc} heap allocations in uvmsd's control cycles")
+                info += f" cycle_allocations={n_alloc}"
             ok = True
         except Exception as e:  # noqa: BLE001 - every failure is reported as a FAIL line
             info = f"{type(e).__name__}: {e}"

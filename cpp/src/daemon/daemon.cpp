@@ -128,7 +128,10 @@ void Daemon::controlThread() {
       const LoopStats& s = loop.stats();
       core_->setLoopStats(s.cycles, s.deadline_misses, s.skipped, s.cycle_time_last, s.cycleTimeMean(),
                           s.cycle_time_max, s.wakeup.quantile(0.5), s.wakeup.quantile(0.99), s.wakeup.max());
+      if (opt_.allocation_count) core_->setCycleAllocations(std::int64_t(opt_.allocation_count()));
+      if (opt_.arm_allocation_monitor) opt_.arm_allocation_monitor(true);
       core_->cycle(t);
+      if (opt_.arm_allocation_monitor) opt_.arm_allocation_monitor(false);
       t_last = t;
     });
     if (!ran) break;

@@ -398,6 +398,7 @@ void LcmIo::publishStatus(const CycleSample& s) {
   m.wakeup_latency_p50_s = s.wakeup_p50;
   m.wakeup_latency_p99_s = s.wakeup_p99;
   m.wakeup_latency_max_s = s.wakeup_max;
+  m.cycle_allocations = s.cycle_allocations;
   m.navigation_age_s = s.navigation_age;
   m.supervisor_age_s = s.supervisor_age;
   m.lcm_received = counters_.received.load();

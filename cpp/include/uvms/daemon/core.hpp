@@ -80,6 +80,8 @@ class DaemonCore {
   // Loop statistics to copy into the telemetry (set by the thread driving the loop before cycle()).
   void setLoopStats(std::int64_t cycles, std::int64_t misses, std::int64_t skipped, double ct_last,
                     double ct_mean, double ct_max, double p50, double p99, double lmax) noexcept;
+  // Heap allocations the process counted inside control cycles (uvmsd monitors its cycle); -1: unknown.
+  void setCycleAllocations(std::int64_t n) noexcept { sample_.cycle_allocations = n; }
   // Deadline misses are faults too (reported once per increase).
   void noteDeadlineMisses(std::int64_t total, double t) noexcept;
   // Answer a lockstep tick once the cycle due has run (called by the loop thread).

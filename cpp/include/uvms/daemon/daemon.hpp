@@ -3,6 +3,7 @@
 // thread and the real-time control thread running DaemonCore::cycle on a FixedRateLoop.
 #pragma once
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -23,6 +24,10 @@ struct DaemonOptions {
   int lockstep = -1;         // -1: from the configuration, 0: monotonic, 1: lockstep
   double duration = 0.0;     // s of daemon time to run (0: until SHUTDOWN or a signal)
   bool verbose = true;       // one line per mode change / fault on stderr
+  // Allocation monitor of the executable (uvmsd interposes malloc): armed around every control cycle of
+  // the control thread; the count goes into daemon_status_t.cycle_allocations. Null: not monitored.
+  void (*arm_allocation_monitor)(bool) = nullptr;
+  std::uint64_t (*allocation_count)() = nullptr;
 };
 
 // Everything --check-config validates, without opening a bus or LCM: loads the configuration, the

@@ -86,6 +86,7 @@ struct CycleSample {
   double cycle_time_last = 0, cycle_time_mean = 0, cycle_time_max = 0;
   double wakeup_p50 = 0, wakeup_p99 = 0, wakeup_max = 0;
   double navigation_age = -1, supervisor_age = -1;
+  std::int64_t cycle_allocations = -1;  // heap allocations counted inside cycles (-1: not monitored)
   BusTotals bus;
 };
 
