@@ -27,3 +27,9 @@ foreach(_dir ${_dirs})
     endif()
   endif()
 endforeach()
+
+# LD_PRELOAD shim that lets Debian's linux.uml run on AMX hosts (tests/uml/uml_xstate_shim.c): tests/uml/boot.sh,
+# which every user-mode Linux test goes through, boots the guest with it preloaded.
+add_library(uml_xstate_shim MODULE ${CMAKE_CURRENT_SOURCE_DIR}/uml/uml_xstate_shim.c)
+target_link_libraries(uml_xstate_shim PRIVATE ${CMAKE_DL_LIBS} uvms_warnings)
+set_target_properties(uml_xstate_shim PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests/uml)

@@ -51,18 +51,12 @@ fi
 
 if [ -z "$ONLY" ] || [ "$ONLY" = socketcan ]; then
   say "HIL --- SocketCAN vcan0 inside user-mode Linux"
-  if ! command -v linux.uml >/dev/null; then
-    say "HIL FAIL socketcan linux.uml not installed (Debian package user-mode-linux)"; fail=1
-  else
-    mkdir -p "$OUT/socketcan"
-    # linux.uml exits 0 whatever happens inside: the result lines are the verdict.
-    timeout 1500 linux.uml mem=1024M root=/dev/root rootfstype=hostfs rootflags=/ ro \
-      init="$ROOT/tests/hil/uml_init.sh" con=null con0=fd:0,fd:1 \
-      UVMS_ROOT="$ROOT" UVMS_UVMSD="$UVMSD" UVMS_PYTHONPATH="$PYTHONPATH" UVMS_OUT="$OUT/socketcan" UVMS_SUITE_ARGS="$(printf '%s' "$SUITE_ARGS" | tr ' ' '+')" \
-      </dev/null 2>&1 | sed -u 's/\r$//' | grep --line-buffered -a -E '^(HIL |UML-HIL-DONE|uvmsd: warning|Traceback|  File|[A-Za-z]*Error)' \
-      | tee "$OUT/socketcan.log"
-    check socketcan "$OUT/socketcan.log"
-  fi
+  mkdir -p "$OUT/socketcan"
+  timeout 1500 tests/uml/boot.sh 1024M "$ROOT/tests/hil/uml_init.sh" \
+    UVMS_ROOT="$ROOT" UVMS_UVMSD="$UVMSD" UVMS_PYTHONPATH="$PYTHONPATH" UVMS_OUT="$OUT/socketcan" UVMS_SUITE_ARGS="$(printf '%s' "$SUITE_ARGS" | tr ' ' '+')" \
+    </dev/null 2>&1 | sed -u 's/\r$//' | grep --line-buffered -a -E '^(HIL |UML-HIL-DONE|uml: |uvmsd: warning|Traceback|  File|[A-Za-z]*Error|Kernel panic)' \
+    | tee "$OUT/socketcan.log"
+  check socketcan "$OUT/socketcan.log"
 fi
 
 if [ $fail -eq 0 ]; then say "HIL ALL PASSED"; else say "HIL FAILED"; fi

@@ -15,25 +15,19 @@ BUILD = Path(os.environ.get("UVMS_BUILD_DIR", ROOT / "build" / "skbuild"))
 
 
 def test_socketcan_tests_pass_inside_user_mode_linux():
-    uml = shutil.which("linux.uml")
-    assert uml, "linux.uml missing: install Debian's user-mode-linux (./dev.sh does)"
+    assert shutil.which("linux.uml"), "linux.uml missing: install Debian's user-mode-linux (./dev.sh does)"
     bins = BUILD / "tests"
     for b in ("test_can", "test_canopen"):
         assert (bins / b).is_file(), f"{bins / b} not built (./dev.sh build)"
     proc = subprocess.run(
         [
-            uml,
-            "mem=512M",
-            "root=/dev/root",
-            "rootfstype=hostfs",
-            "rootflags=/",
-            "ro",
-            "con=null",
-            "con0=fd:0,fd:1",
-            f"init={ROOT / 'tests' / 'cpp' / 'can' / 'uml_can_tests.sh'}",
+            str(ROOT / "tests" / "uml" / "boot.sh"),
+            "512M",
+            str(ROOT / "tests" / "cpp" / "can" / "uml_can_tests.sh"),
             f"UVMS_ROOT={ROOT}",
             f"UVMS_TEST_BIN_DIR={bins}",
         ],
+        env={**os.environ, "UVMS_BUILD_DIR": str(BUILD)},
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -1,8 +1,7 @@
 #!/bin/sh
 # PID 1 of a user-mode Linux guest that runs the SocketCAN tests of the can/canopen components on a real
 # (virtual) CAN interface, since the host kernel has no CAN. Boot it with
-#   linux.uml mem=512M root=/dev/root rootfstype=hostfs rootflags=/ ro con=null con0=fd:0,fd:1 \
-#     init=$ROOT/tests/cpp/can/uml_can_tests.sh UVMS_ROOT=$ROOT UVMS_TEST_BIN_DIR=$BUILD/tests
+#   tests/uml/boot.sh 512M $ROOT/tests/cpp/can/uml_can_tests.sh UVMS_ROOT=$ROOT UVMS_TEST_BIN_DIR=$BUILD/tests
 # (tests/python/test_hil_drives_socketcan.py does). Loads can, can-raw, can-dev, vcan, creates vcan0,
 # runs the SocketCan / PythonDrives-over-SocketCAN tests and prints "UML-CAN-TESTS rc=N" (linux.uml
 # itself always exits 0, so that line is the verdict).
