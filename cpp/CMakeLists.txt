@@ -35,6 +35,12 @@ uvms_component(canopen uvms_can)
 uvms_component(vehicle uvms_core yaml-cpp)
 uvms_component(daemon uvms_coop uvms_sim uvms_canopen uvms_vehicle uvms_msgs Threads::Threads)
 
+# The allocation monitor interposes malloc (see its header): an object library that executables (tests,
+# benchmarks, uvmsd) link in full; deliberately not part of `uvms`, so no library carries it.
+add_library(uvms_alloc_monitor OBJECT src/alloc_monitor/alloc_monitor.cpp)
+target_include_directories(uvms_alloc_monitor PUBLIC ${UVMS_INCLUDE_DIR})
+target_link_libraries(uvms_alloc_monitor PRIVATE uvms_warnings)
+
 get_property(_all GLOBAL PROPERTY UVMS_COMPONENTS)
 add_library(uvms INTERFACE)
 target_link_libraries(uvms INTERFACE ${_all})

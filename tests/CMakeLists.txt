@@ -4,7 +4,7 @@ find_package(GTest REQUIRED)
 file(GLOB UVMS_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/support/*.cpp)
 add_library(uvms_test_support STATIC ${UVMS_SUPPORT_SOURCES})
 target_include_directories(uvms_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
-target_link_libraries(uvms_test_support PUBLIC uvms_core GTest::gtest PRIVATE uvms_warnings)
+target_link_libraries(uvms_test_support PUBLIC uvms_core uvms_alloc_monitor GTest::gtest PRIVATE uvms_warnings)
 
 include(GoogleTest)
 file(GLOB _dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*)

@@ -1,8 +1,8 @@
 # uvmsd, the vehicle daemon, and its installation (cmake --install): binary, systemd unit, example
 # configurations (the daemon configuration, the mission, the vehicle description and the arm URDF).
 include(GNUInstallDirs)
-add_executable(uvmsd uvmsd.cpp cycle_allocations.cpp)
-target_link_libraries(uvmsd PRIVATE uvms_daemon uvms_warnings)
+add_executable(uvmsd uvmsd.cpp)
+target_link_libraries(uvmsd PRIVATE uvms_daemon uvms_alloc_monitor uvms_warnings)
 
 set(UVMS_SYSCONF_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/uvms)
 configure_file(systemd/uvmsd.service.in ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.service @ONLY)

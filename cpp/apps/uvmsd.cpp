@@ -1,17 +1,29 @@
 // uvmsd: the vehicle daemon. See `uvmsd --help` and config/uvmsd_single.yaml.
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <string>
 
-#include "cycle_allocations.hpp"
+#include "uvms/alloc_monitor/alloc_monitor.hpp"
 #include "uvms/daemon/config.hpp"
 #include "uvms/daemon/daemon.hpp"
 
 namespace {
 uvms::daemon::Daemon* g_daemon = nullptr;
+
+// The status message's cycle_allocations = 0 means something only if the monitor sees allocations:
+// allocate once while armed and check that it was counted.
+bool allocationMonitorWorks() {
+  const std::uint64_t before = uvms::alloc_monitor::totalCount();
+  uvms::alloc_monitor::arm(true);
+  void* volatile p = std::malloc(64);
+  uvms::alloc_monitor::arm(false);
+  std::free(p);
+  return uvms::alloc_monitor::totalCount() > before;
+}
 void onSignal(int) {
   if (g_daemon) g_daemon->requestStop();
 }
@@ -38,8 +50,14 @@ void usage(std::FILE* f) {
 int main(int argc, char** argv) {
   std::string config, check;
   uvms::daemon::DaemonOptions opt;
-  opt.arm_allocation_monitor = &uvmsd::armCycleAllocations;
-  opt.allocation_count = &uvmsd::cycleAllocations;
+  if (allocationMonitorWorks()) {
+    opt.arm_allocation_monitor = &uvms::alloc_monitor::arm;  // counts the control thread's cycles
+    // Allocations counted since the self-check (which made one on purpose).
+    static const std::uint64_t baseline = uvms::alloc_monitor::totalCount();
+    opt.allocation_count = [] { return uvms::alloc_monitor::totalCount() - baseline; };
+  } else {
+    std::fprintf(stderr, "uvmsd: warning: heap allocation monitor inactive (cycle_allocations = -1)\n");
+  }
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* name) -> std::string {

@@ -1,63 +1,12 @@
 #include "support/alloc_counter.hpp"
 
-#include <cerrno>
-#include <cstdlib>
-#include <malloc.h>
-
-// glibc exports its allocator under __libc_* names; defining malloc & co. in the executable
-// interposes them for the whole process (including shared libraries).
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-}
-
-namespace {
-thread_local bool g_armed = false;
-thread_local std::size_t g_count = 0;
-inline void note() noexcept {
-  if (g_armed) ++g_count;
-}
-}  // namespace
-
-extern "C" {
-void* malloc(std::size_t n) {
-  note();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  note();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  note();
-  return __libc_realloc(p, n);
-}
-void* memalign(std::size_t align, std::size_t n) {
-  note();
-  return __libc_memalign(align, n);
-}
-void* aligned_alloc(std::size_t align, std::size_t n) {
-  note();
-  return __libc_memalign(align, n);
-}
-int posix_memalign(void** out, std::size_t align, std::size_t n) {
-  note();
-  void* p = __libc_memalign(align, n);
-  if (p == nullptr) return ENOMEM;
-  *out = p;
-  return 0;
-}
-void free(void* p) { __libc_free(p); }
-}
+#include "uvms/alloc_monitor/alloc_monitor.hpp"
 
 namespace uvms::testing {
-std::size_t allocationCount() noexcept { return g_count; }
+std::size_t allocationCount() noexcept { return static_cast<std::size_t>(alloc_monitor::threadCount()); }
 AllocationCounter::AllocationCounter() noexcept {
-  g_count = 0;
-  g_armed = true;
+  alloc_monitor::resetThread();
+  alloc_monitor::arm(true);
 }
-AllocationCounter::~AllocationCounter() noexcept { g_armed = false; }
+AllocationCounter::~AllocationCounter() noexcept { alloc_monitor::arm(false); }
 }  // namespace uvms::testing

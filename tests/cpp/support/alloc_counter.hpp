@@ -1,6 +1,6 @@
 // Counts heap allocations made by the current thread while a guard is armed. Used to prove that a
-// control cycle performs no allocation: the test binary interposes malloc and friends (and hence
-// operator new, Eigen's aligned_malloc and everything in KDL/yaml-cpp), so nothing slips through.
+// control cycle performs no allocation, on top of uvms/alloc_monitor (which interposes malloc and friends,
+// hence operator new, Eigen's aligned_malloc and everything in KDL/yaml-cpp: nothing slips through).
 #pragma once
 #include <cstddef>
 

@@ -1,9 +1,11 @@
-#include "cycle_allocations.hpp"
+#include "uvms/alloc_monitor/alloc_monitor.hpp"
 
 #include <atomic>
 #include <cerrno>
 #include <cstddef>
 
+// glibc exports its allocator under __libc_* names; defining malloc & co. in the executable interposes
+// them for the whole process, shared libraries included.
 extern "C" {
 void* __libc_malloc(std::size_t);
 void* __libc_calloc(std::size_t, std::size_t);
@@ -14,9 +16,13 @@ void __libc_free(void*);
 
 namespace {
 thread_local bool g_armed = false;
-std::atomic<std::uint64_t> g_count{0};
+thread_local std::uint64_t g_thread = 0;
+std::atomic<std::uint64_t> g_total{0};
 inline void note() noexcept {
-  if (g_armed) g_count.fetch_add(1, std::memory_order_relaxed);
+  if (g_armed) {
+    ++g_thread;
+    g_total.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 }  // namespace
 
@@ -48,16 +54,12 @@ int posix_memalign(void** out, std::size_t align, std::size_t n) {
   *out = p;
   return 0;
 }
-void free(void* p) {
-  __libc_free(p);
-}
+void free(void* p) { __libc_free(p); }
 }
 
-namespace uvmsd {
-void armCycleAllocations(bool on) noexcept {
-  g_armed = on;
-}
-std::uint64_t cycleAllocations() noexcept {
-  return g_count.load(std::memory_order_relaxed);
-}
-}  // namespace uvmsd
+namespace uvms::alloc_monitor {
+void arm(bool on) noexcept { g_armed = on; }
+void resetThread() noexcept { g_thread = 0; }
+std::uint64_t threadCount() noexcept { return g_thread; }
+std::uint64_t totalCount() noexcept { return g_total.load(std::memory_order_relaxed); }
+}  // namespace uvms::alloc_monitor
