@@ -17,7 +17,9 @@ namespace {
 using sim::MissionOptions;
 using sim::MissionRunner;
 
-Eigen::Matrix4d toMatrix(const Isometry& T) { return T.matrix(); }
+Eigen::Matrix4d toMatrix(const Isometry& T) {
+  return T.matrix();
+}
 
 Isometry fromMatrix(const Eigen::Matrix4d& M) {
   Isometry T = Isometry::Identity();
@@ -26,7 +28,9 @@ Isometry fromMatrix(const Eigen::Matrix4d& M) {
 }
 
 // Valid columns of a record matrix as a (steps x rows) array (copy).
-Matrix cols(const Matrix& M, int n) { return M.leftCols(n).transpose(); }
+Matrix cols(const Matrix& M, int n) {
+  return M.leftCols(n).transpose();
+}
 
 py::dict taskDict(const control::Controller& c, int i) {
   const tasks::TaskOutput& o = c.taskOutput(i);
@@ -143,11 +147,13 @@ void bindSim(py::module_& m) {
       .def_property_readonly("vehicle_pose", [](const MissionRunner& r) { return toMatrix(r.state().wTv); })
       .def_property_readonly("ydot", [](const MissionRunner& r) { return Vector(r.ydot()); })
       .def_property_readonly("goal", [](const MissionRunner& r) { return toMatrix(r.goal()); })
-      .def_property_readonly("tool_pose",
-                             [](const MissionRunner& r) { return toMatrix(r.controller().data().arm[0].wTt); })
-      .def_property_readonly("start_tool_pose", [](const MissionRunner& r) { return toMatrix(r.startToolPose()); })
+      .def_property_readonly(
+          "tool_pose", [](const MissionRunner& r) { return toMatrix(r.controller().data().arm[0].wTt); })
+      .def_property_readonly("start_tool_pose",
+                             [](const MissionRunner& r) { return toMatrix(r.startToolPose()); })
       .def_property_readonly("tilt_bound", &MissionRunner::tiltBound)
-      .def_property_readonly("mission_file", [](const MissionRunner& r) { return r.controller().missionFile(); })
+      .def_property_readonly("mission_file",
+                             [](const MissionRunner& r) { return r.controller().missionFile(); })
       .def_property_readonly("arm_dof",
                              [](const MissionRunner& r) {
                                std::vector<int> d;
@@ -163,7 +169,8 @@ void bindSim(py::module_& m) {
                              })
       .def_property_readonly("q_min", [](const MissionRunner& r) { return r.controller().model().qMin(); })
       .def_property_readonly("q_max", [](const MissionRunner& r) { return r.controller().model().qMax(); })
-      .def_property_readonly("qdot_max", [](const MissionRunner& r) { return r.controller().model().qdotMax(); })
+      .def_property_readonly("qdot_max",
+                             [](const MissionRunner& r) { return r.controller().model().qdotMax(); })
       .def_property_readonly("task_names",
                              [](const MissionRunner& r) {
                                std::vector<std::string> n;
@@ -190,7 +197,8 @@ void bindSim(py::module_& m) {
                                const int a = r.controller().currentAction();
                                return a >= 0 ? r.controller().actionName(a) : std::string();
                              })
-      .def_property_readonly("in_transition", [](const MissionRunner& r) { return r.controller().inTransition(); })
+      .def_property_readonly("in_transition",
+                             [](const MissionRunner& r) { return r.controller().inTransition(); })
       .def_property_readonly("last_switch_time",
                              [](const MissionRunner& r) { return r.controller().lastSwitchTime(); })
       .def_property_readonly("level_activation",

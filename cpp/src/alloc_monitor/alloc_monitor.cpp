@@ -54,12 +54,22 @@ int posix_memalign(void** out, std::size_t align, std::size_t n) {
   *out = p;
   return 0;
 }
-void free(void* p) { __libc_free(p); }
+void free(void* p) {
+  __libc_free(p);
+}
 }
 
 namespace uvms::alloc_monitor {
-void arm(bool on) noexcept { g_armed = on; }
-void resetThread() noexcept { g_thread = 0; }
-std::uint64_t threadCount() noexcept { return g_thread; }
-std::uint64_t totalCount() noexcept { return g_total.load(std::memory_order_relaxed); }
+void arm(bool on) noexcept {
+  g_armed = on;
+}
+void resetThread() noexcept {
+  g_thread = 0;
+}
+std::uint64_t threadCount() noexcept {
+  return g_thread;
+}
+std::uint64_t totalCount() noexcept {
+  return g_total.load(std::memory_order_relaxed);
+}
 }  // namespace uvms::alloc_monitor

@@ -19,20 +19,32 @@ enum class Status : int {
 
 constexpr const char* toString(Status s) noexcept {
   switch (s) {
-    case Status::Ok: return "ok";
-    case Status::NonFiniteInput: return "non-finite input";
-    case Status::SizeMismatch: return "size mismatch";
-    case Status::NotConfigured: return "not configured";
-    case Status::InvalidArgument: return "invalid argument";
-    case Status::UnknownName: return "unknown name";
-    case Status::Stale: return "stale input";
-    case Status::DeviceFault: return "device fault";
-    case Status::Timeout: return "timeout";
-    case Status::Rejected: return "rejected";
+    case Status::Ok:
+      return "ok";
+    case Status::NonFiniteInput:
+      return "non-finite input";
+    case Status::SizeMismatch:
+      return "size mismatch";
+    case Status::NotConfigured:
+      return "not configured";
+    case Status::InvalidArgument:
+      return "invalid argument";
+    case Status::UnknownName:
+      return "unknown name";
+    case Status::Stale:
+      return "stale input";
+    case Status::DeviceFault:
+      return "device fault";
+    case Status::Timeout:
+      return "timeout";
+    case Status::Rejected:
+      return "rejected";
   }
   return "unknown status";
 }
 
-inline bool ok(Status s) noexcept { return s == Status::Ok; }
+inline bool ok(Status s) noexcept {
+  return s == Status::Ok;
+}
 
 }  // namespace uvms
