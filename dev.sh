@@ -4,7 +4,7 @@
 # is fast.
 #
 #   ./dev.sh mission   set up, build, run the main job (simulated cooperative transport mission)
-#   ./dev.sh test      set up, build, run every test (C++ ctest, Python pytest, hardware-in-the-loop)
+#   ./dev.sh test      set up, build, run every test (style, C++ ctest, hardware-in-the-loop, Python pytest)
 #   ./dev.sh bench     set up, build, run the benchmarks (JSON in out/bench/)
 #   ./dev.sh build     set up and build only
 set -euo pipefail
@@ -18,7 +18,7 @@ APT_PACKAGES=(
   build-essential cmake pkg-config ninja-build
   libeigen3-dev liborocos-kdl-dev liburdfdom-dev liblcm-dev liblcm-bin libglib2.0-dev
   libyaml-cpp-dev libgtest-dev libgmock-dev libbenchmark-dev libmsgpuck-dev
-  user-mode-linux can-utils iproute2 python3-venv
+  user-mode-linux can-utils iproute2 python3-venv clang-format
 )
 PY_PACKAGES=(
   "numpy>=1.24" "pybind11>=2.12" "scikit-build-core>=0.10" "lcm==1.5.3" "python-can[multicast]>=4.3"
@@ -80,9 +80,22 @@ build() {
     -Ccmake.define.UVMS_BUILD_DAEMON=ON -Cbuild.tool-args=-j"$(nproc)"
 }
 
+lint() {
+  # Style is part of the suite: C/C++ as .clang-format says, Python as ruff (pyproject.toml) says.
+  local rc=0
+  log "style (clang-format, ruff)"
+  { if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then git ls-files -z '*.c' '*.cpp' '*.hpp'
+    else find cpp python tests bench msgs \( -name '*.c' -o -name '*.cpp' -o -name '*.hpp' \) -print0; fi; } \
+    | xargs -0 clang-format --dry-run -Werror || rc=1
+  "$VENV/bin/ruff" check -q python tests bench || rc=1
+  "$VENV/bin/ruff" format -q --check python tests bench || rc=1
+  return $rc
+}
+
 run_tests() {
   build
   local rc=0
+  lint || rc=1
   log "C++ tests (ctest)"
   ctest --test-dir "$BUILD" --output-on-failure -j"$(nproc)" --timeout 600 || rc=1
   if [ -x tests/hil/run_all.sh ]; then
