@@ -7,6 +7,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
 
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/icat/pinv_reg.hpp"
@@ -18,16 +20,40 @@ using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMaj
 using SVec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxDim, 1>;
 // Y of the factored form has up to (rows + r) < dof rows; the N x N form never exceeds dof.
 
+// Givens rotations of the implicit symmetric tridiagonal QR, in the order they were made. Their product
+// (applied on the right of I) is the eigenvector matrix of the tridiagonal matrix, so it never has to be
+// formed: applying them to the (few) right-hand-side columns costs 6 flops per rotation and column
+// instead of 6 d per rotation for the d x d eigenvector matrix.
+struct RotationLog {
+  static constexpr int kCapacity = 4096;  // ~d^2 rotations are typical (d <= 32); overflow -> fallback
+  int count = 0;
+  int k[kCapacity];
+  double c[kCapacity];
+  double s[kCapacity];
+};
+
+// Eigenvalues of the symmetric tridiagonal matrix (diag, sub) of size n by Eigen's implicit QR with
+// Wilkinson shift (the same iteration as SelfAdjointEigenSolver), logging the rotations. On return
+// diag holds the eigenvalues, unsorted, eigenvalue i belonging to eigenvector column i. Returns false
+// on no convergence (Eigen's 30 n iteration limit) or when the log would overflow.
+bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept;
+
 // out = pinv_reg(S; lambda, eta) * rhs for a symmetric positive semi-definite S (d x d).
 // Shortcut (3): if LLT of S - eta I succeeds, every eigenvalue exceeds eta, b(.) = 0 there and
-// pinv_reg(S) = S^-1 exactly (two triangular solves). Otherwise a symmetric eigendecomposition with
-// f(s) = s / (s^2 + b(s)) on the eigenvalues (shortcut (1)).
+// pinv_reg(S) = S^-1 exactly (two triangular solves). Otherwise the spectral form V f(L) V^T rhs with
+// f(s) = s / (s^2 + b(s)) on the eigenvalues (shortcut (1)), where V = H G (H: Householder
+// tridiagonalisation, G: the QR rotations) is applied to a one-column rhs factor by factor and never
+// formed.
 struct PsdSolver {
   Eigen::LLT<SMat> llt;
-  Eigen::SelfAdjointEigenSolver<SMat> eig;
+  Eigen::SelfAdjointEigenSolver<SMat> eig;  // fallback when the rotation log cannot be used
+  Eigen::Tridiagonalization<SMat> tri;
+  RotationLog rot;
   SMat shifted;
   SMat tmp;
   SVec f;
+  SVec diag;
+  SVec sub;
   int choleskyCount = 0;
   int eigenCount = 0;
 
@@ -116,6 +142,43 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
     }
   }
   ++eigenCount;
+  // The spectral form only for one column, where the saving is largest (O(d^2) instead of O(d^3) after
+  // the tridiagonalisation). For the matrix right-hand sides (X2 for Q's update) forming V kept the
+  // rounding closer to the SVD reference (hardest test trial 6.5e-13 vs 1.1e-12 relative).
+  if (rhs.cols() == 1) {
+    // Scale to [-1, 1] like SelfAdjointEigenSolver (no over- or underflow in the QR), lower triangle.
+    double scale = 0.0;
+    for (Eigen::Index j = 0; j < d; ++j)
+      for (Eigen::Index i = j; i < d; ++i) scale = std::max(scale, std::abs(Sm(i, j)));
+    if (scale == 0.0) scale = 1.0;
+    shifted = Sm / scale;
+    tri.compute(shifted);
+    diag = tri.diagonal();
+    sub = tri.subDiagonal();
+    if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot)) {
+      // tmp = G^T H^T rhs, scaled by f(eigenvalue), then out = H G tmp.
+      tmp = rhs;
+      tmp.applyOnTheLeft(tri.matrixQ().transpose());
+      for (int t = 0; t < rot.count; ++t) {
+        const int i = rot.k[t];
+        const double c = rot.c[t], s = rot.s[t];
+        const double x = tmp(i, 0), y = tmp(i + 1, 0);
+        tmp(i, 0) = c * x - s * y;
+        tmp(i + 1, 0) = s * x + c * y;
+      }
+      for (Eigen::Index i = 0; i < d; ++i) tmp(i, 0) *= regInverse(diag(i) * scale, lambda, eta);
+      for (int t = rot.count - 1; t >= 0; --t) {
+        const int i = rot.k[t];
+        const double c = rot.c[t], s = rot.s[t];
+        const double x = tmp(i, 0), y = tmp(i + 1, 0);
+        tmp(i, 0) = c * x + s * y;
+        tmp(i + 1, 0) = c * y - s * x;
+      }
+      tmp.applyOnTheLeft(tri.matrixQ());
+      out = tmp;
+      return;
+    }
+  }
   eig.compute(Sm, Eigen::ComputeEigenvectors);
   f.resize(d);
   for (Eigen::Index i = 0; i < d; ++i) f(i) = regInverse(eig.eigenvalues()(i), lambda, eta);
