@@ -9,11 +9,17 @@ mu0: 1.0e-3                  # mu_i = mu0 + |xdot_ref - xdot_i*|
 mu_length_m: 0.0             # 0: plain 2-norm in mu; L > 0: diag(1,1,1,L,L,L)
 # How each agent computes its optimum xdot_i*: one_run = the object twist of its own one-run iCAT
 # solution (equals the paper's second run when activations are 0/1, check 13); two_run = the paper's
-# SECOND_RUN. Both re-tune with the FIRST_RUN map qdot = rho + P xdot_c. On this vehicle the second run
-# counts the partially active safety tasks (MAN, HA, VVD stay in their bands during the transport)
-# twice and the transport creeps to the goal (two_run at 150 s: two vehicles 8.7 mm, 10.3 mm with the mean
-# policy; three vehicles 37 mm), so the
-# shipped default is one_run (2.1 mm / 2.1 mrad).
+# SECOND_RUN (algorithm.md 7; two_run.cpp checked line by line against the pseudo-code, no bug). Both
+# re-tune with the FIRST_RUN map qdot = rho + P xdot_c. Why two_run stalls here (config/README.md,
+# "Cooperative scenarios"): with vehicle-motion minimality the vehicles move only when a safety task
+# pushes them, so the transport ends with safety rows still in their bands (2 vehicles at 150 s: HA
+# a = 0.25/0.18, VVD 0.16, MAN 0.29/0.26, JL q6 0.08; 3 vehicles: JL 0.34, HA 0.47). A row that is
+# partially active in the first run keeps J~ = J_k(M + Nq P) != 0 and r~ ~ (1 - a^2) xref_k, so the
+# second run pursues it again in the 6-D xdot space, against OBJ (2 vehicles: HA and VVD move agent 1's
+# xdot* 2.7e-3 and 0.9e-3 away from xref; MAN adds nothing). Measured with two_run at 150 s: 2 vehicles
+# weighted/projected 8.7 mm, mean 10.4 mm / 11.9 mrad; 3 vehicles weighted/projected 37 mm, mean
+# 4.7 mm / 9.6 mrad; grasp yaws and start depth do not cure it. Shipped default: one_run
+# (2 vehicles 2.1 mm / 2.1 mrad).
 optimum: one_run
 output_scaling: true         # one common output scale factor s = min_i s_i (8.5)
 vehicle_velocity_max: [1.0, 1.0, 1.0, 0.5, 0.5, 0.5]   # |nu| [m/s], |omega| [rad/s] for s_i
