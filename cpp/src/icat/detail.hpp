@@ -38,6 +38,14 @@ struct RotationLog {
 // on no convergence (Eigen's 30 n iteration limit) or when the log would overflow.
 bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept;
 
+// Householder tridiagonalisation of the symmetric A (n x n, lower triangle read) in place, the same
+// reflectors as Eigen's tridiagonalization_inplace but as plain loops (at n <= 32 Eigen's generic SYMV
+// and rank-2 update are overhead-dominated): diag, sub get the tridiagonal, the essential part of
+// reflector i is stored below the subdiagonal of column i, hcoeffs(i) its tau.
+void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept;
+// x <- H^T x (transpose) or x <- H x for H = H_0 ... H_{n-2} of tridiagonalize().
+void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose) noexcept;
+
 // out = pinv_reg(S; lambda, eta) * rhs for a symmetric positive semi-definite S (d x d).
 // Shortcut (3): if LLT of S - eta I succeeds, every eigenvalue exceeds eta, b(.) = 0 there and
 // pinv_reg(S) = S^-1 exactly (two triangular solves). Otherwise the spectral form V f(L) V^T rhs with
@@ -47,7 +55,8 @@ bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexce
 struct PsdSolver {
   Eigen::LLT<SMat> llt;
   Eigen::SelfAdjointEigenSolver<SMat> eig;  // fallback when the rotation log cannot be used
-  Eigen::Tridiagonalization<SMat> tri;
+  SVec hcoeffs;
+  SVec work;
   RotationLog rot;
   SMat shifted;
   SMat tmp;
@@ -152,30 +161,28 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
       for (Eigen::Index i = j; i < d; ++i) scale = std::max(scale, std::abs(Sm(i, j)));
     if (scale == 0.0) scale = 1.0;
     shifted = Sm / scale;
-    tri.compute(shifted);
-    diag = tri.diagonal();
-    sub = tri.subDiagonal();
+    tridiagonalize(shifted, diag, sub, hcoeffs);
     if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot)) {
-      // tmp = G^T H^T rhs, scaled by f(eigenvalue), then out = H G tmp.
-      tmp = rhs;
-      tmp.applyOnTheLeft(tri.matrixQ().transpose());
+      // work = G^T H^T rhs, scaled by f(eigenvalue), then out = H G work.
+      work = rhs;
+      applyReflectors(shifted, hcoeffs, work, true);
       for (int t = 0; t < rot.count; ++t) {
         const int i = rot.k[t];
         const double c = rot.c[t], s = rot.s[t];
-        const double x = tmp(i, 0), y = tmp(i + 1, 0);
-        tmp(i, 0) = c * x - s * y;
-        tmp(i + 1, 0) = s * x + c * y;
+        const double x = work(i, 0), y = work(i + 1, 0);
+        work(i, 0) = c * x - s * y;
+        work(i + 1, 0) = s * x + c * y;
       }
-      for (Eigen::Index i = 0; i < d; ++i) tmp(i, 0) *= regInverse(diag(i) * scale, lambda, eta);
+      for (Eigen::Index i = 0; i < d; ++i) work(i, 0) *= regInverse(diag(i) * scale, lambda, eta);
       for (int t = rot.count - 1; t >= 0; --t) {
         const int i = rot.k[t];
         const double c = rot.c[t], s = rot.s[t];
-        const double x = tmp(i, 0), y = tmp(i + 1, 0);
-        tmp(i, 0) = c * x + s * y;
-        tmp(i + 1, 0) = c * y - s * x;
+        const double x = work(i, 0), y = work(i + 1, 0);
+        work(i, 0) = c * x + s * y;
+        work(i + 1, 0) = c * y - s * x;
       }
-      tmp.applyOnTheLeft(tri.matrixQ());
-      out = tmp;
+      applyReflectors(shifted, hcoeffs, work, false);
+      out = work;
       return;
     }
   }

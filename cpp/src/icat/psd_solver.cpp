@@ -1,4 +1,5 @@
-// The implicit symmetric tridiagonal QR of PsdSolver's spectral path, with the rotations logged.
+// PsdSolver's spectral path: Householder tridiagonalisation and the implicit symmetric tridiagonal QR
+// with the rotations logged.
 #include <cmath>
 #include <limits>
 
@@ -51,6 +52,72 @@ bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noe
 }
 
 }  // namespace
+
+void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
+  const int n = static_cast<int>(A.rows());
+  diag.resize(n);
+  sub.resize(n - 1);
+  hcoeffs.resize(n - 1);
+  double h[kMaxDim];
+  for (int i = 0; i < n - 1; ++i) {
+    // Reflector of x = A(i+1:n, i) (Eigen's makeHouseholderInPlace): v = [1; x(1:) / (x0 - beta)].
+    const int r0 = i + 1;
+    double tailSq = 0.0;
+    for (int j = r0 + 1; j < n; ++j) tailSq += A(j, i) * A(j, i);
+    const double c0 = A(r0, i);
+    double tau = 0.0, beta = c0;
+    if (tailSq <= std::numeric_limits<double>::min()) {
+      for (int j = r0 + 1; j < n; ++j) A(j, i) = 0.0;
+    } else {
+      beta = std::sqrt(c0 * c0 + tailSq);
+      if (c0 >= 0.0) beta = -beta;
+      const double inv = 1.0 / (c0 - beta);
+      for (int j = r0 + 1; j < n; ++j) A(j, i) *= inv;
+      tau = (beta - c0) / beta;
+    }
+    A(r0, i) = 1.0;
+    // h = tau A22 v (A22 from its lower triangle), h -= (tau / 2)(h.v) v, A22 -= v h^T + h v^T.
+    for (int j = r0; j < n; ++j) h[j] = 0.0;
+    for (int c = r0; c < n; ++c) {
+      const double vc = A(c, i);
+      double acc = A(c, c) * vc;
+      for (int rr = c + 1; rr < n; ++rr) {
+        acc += A(rr, c) * A(rr, i);
+        h[rr] += A(rr, c) * vc;
+      }
+      h[c] += acc;
+    }
+    double hv = 0.0;
+    for (int j = r0; j < n; ++j) {
+      h[j] *= tau;
+      hv += h[j] * A(j, i);
+    }
+    const double k = -0.5 * tau * hv;
+    for (int j = r0; j < n; ++j) h[j] += k * A(j, i);
+    for (int c = r0; c < n; ++c)
+      for (int rr = c; rr < n; ++rr) A(rr, c) -= A(rr, i) * h[c] + h[rr] * A(c, i);
+    A(r0, i) = beta;
+    hcoeffs(i) = tau;
+  }
+  for (int i = 0; i < n; ++i) diag(i) = A(i, i);
+  for (int i = 0; i < n - 1; ++i) sub(i) = A(i + 1, i);
+}
+
+void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose) noexcept {
+  const int n = static_cast<int>(A.rows());
+  // H = H_0 ... H_{n-2}, H_i = I - tau_i v_i v_i^T on rows i+1.., v_i = [1; A(i+2:n, i)]; each H_i is
+  // symmetric, so H^T x applies H_0 first and H x applies H_{n-2} first.
+  for (int t = 0; t < n - 1; ++t) {
+    const int i = transpose ? t : n - 2 - t;
+    const double tau = hcoeffs(i);
+    if (tau == 0.0) continue;
+    double dot = x(i + 1);
+    for (int j = i + 2; j < n; ++j) dot += A(j, i) * x(j);
+    dot *= tau;
+    x(i + 1) -= dot;
+    for (int j = i + 2; j < n; ++j) x(j) -= dot * A(j, i);
+  }
+}
 
 bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept {
   // Deflation and block search of Eigen's computeFromTridiagonal_impl.
