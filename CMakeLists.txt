@@ -8,6 +8,13 @@ option(UVMS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(UVMS_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(UVMS_BUILD_PYTHON "Build the pybind11 extension" ON)
 option(UVMS_BUILD_DAEMON "Build the uvmsd daemon" ON)
+# -march=native for every target (library, tests, benchmarks, Python module alike, so that Eigen's
+# alignment and vectorisation agree across them; KDL's Eigen members are only built and freed inside
+# liborocos-kdl). Off by default: measured on the 2-core AVX-512 VM it gave no clear gain (mission 120 s
+# ~300x either way, H13 41-51 us vs 42-44 us, H20 76-82 us vs 84-88 us, all within the machine's load
+# noise), and the FMA rounding pushes test_icat's Check13.TwoRunEqualsOneRunWithBinaryActivations/1e-6
+# to 2.8e-9 against its 1e-9 bound (that test amplifies rounding in the numerically null directions).
+option(UVMS_NATIVE_ARCH "Compile everything with -march=native" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -29,6 +36,10 @@ pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
 pkg_get_variable(LCM_PREFIX lcm prefix)
 find_program(LCM_GEN lcm-gen HINTS ${LCM_PREFIX}/bin NO_DEFAULT_PATH)
 find_program(LCM_GEN lcm-gen REQUIRED)
+
+if(UVMS_NATIVE_ARCH)
+  add_compile_options(-march=native)
+endif()
 
 # Warnings apply to our own targets only (see uvms_warnings), never to third-party headers.
 add_library(uvms_warnings INTERFACE)
