@@ -54,7 +54,7 @@ void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose
 // formed.
 struct PsdSolver {
   Eigen::LLT<SMat> llt;
-  Eigen::SelfAdjointEigenSolver<SMat> eig;  // fallback when the rotation log cannot be used
+  Eigen::SelfAdjointEigenSolver<SMat> eig;  // several rhs columns, or the rotation log overflowed
   SVec hcoeffs;
   SVec work;
   RotationLog rot;
