@@ -1,5 +1,10 @@
 // PsdSolver's spectral path: Householder tridiagonalisation and the implicit symmetric tridiagonal QR
 // with the rotations logged.
+//
+// qrStep follows Eigen's internal tridiagonal_qr_step (Eigen/src/Eigenvalues/SelfAdjointEigenSolver.h,
+// Copyright (C) 2008-2010 Gael Guennebaud, 2010 Jitse Niesen), so that the eigenvalues are bit-for-bit
+// those of Eigen's solver. Eigen is MPL-2.0; this file, containing that adapted code, is therefore
+// covered by the Mozilla Public License 2.0 (https://mozilla.org/MPL/2.0/).
 #include <cmath>
 #include <limits>
 
