@@ -1,63 +1,25 @@
 // iCAT solver benchmarks (issue 2): one level N = 13 m = 6, hierarchies H13 and H20 with the final
 // damping level, the plain-SVD reference for comparison, and heap allocations per cycle (counter
-// "allocs_per_cycle", measured by interposing malloc in this program).
+// "allocs_per_cycle", counted by uvms/alloc_monitor, which this program links).
 //   bench_icat --benchmark_format=json
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
-#include <cerrno>
-#include <cstdlib>
 #include <random>
 #include <vector>
 
+#include "uvms/alloc_monitor/alloc_monitor.hpp"
 #include "uvms/icat/actions.hpp"
 #include "uvms/icat/hierarchy.hpp"
 
-// ------------------------------------------------------------------- allocation counting (this thread)
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void __libc_free(void*);
-}
 namespace {
-thread_local std::size_t g_allocs = 0;
+// Heap allocations by this thread (uvms/alloc_monitor, armed for the whole program).
+std::size_t allocsSoFar() {
+  return static_cast<std::size_t>(uvms::alloc_monitor::threadCount());
 }
-extern "C" {
-void* malloc(std::size_t n) {
-  ++g_allocs;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  ++g_allocs;
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  ++g_allocs;
-  return __libc_realloc(p, n);
-}
-void* memalign(std::size_t align, std::size_t n) {
-  ++g_allocs;
-  return __libc_memalign(align, n);
-}
-void* aligned_alloc(std::size_t align, std::size_t n) {
-  ++g_allocs;
-  return __libc_memalign(align, n);
-}
-int posix_memalign(void** out, std::size_t align, std::size_t n) {
-  ++g_allocs;
-  void* p = __libc_memalign(align, n);
-  if (p == nullptr) return ENOMEM;
-  *out = p;
-  return 0;
-}
-void free(void* p) {
-  __libc_free(p);
-}
-}
+}  // namespace
 
 using namespace uvms;
 using namespace uvms::icat;
@@ -100,9 +62,9 @@ void solveBench(benchmark::State& st, int dof, const std::vector<int>& rows) {
   int i = 0;
   for (auto _ : st) {
     HierarchyData& d = data[static_cast<std::size_t>(i++ % kProblems)];
-    const std::size_t before = g_allocs;
+    const std::size_t before = allocsSoFar();
     const Status s = solve(model, d);
-    allocs += g_allocs - before;
+    allocs += allocsSoFar() - before;
     ++cycles;
     benchmark::DoNotOptimize(s);
     benchmark::DoNotOptimize(d.ydot.data());
@@ -116,9 +78,9 @@ void referenceBench(benchmark::State& st, int dof, const std::vector<int>& rows)
   randomInputs(model, d, 1000u);
   std::size_t allocs = 0, cycles = 0;
   for (auto _ : st) {
-    const std::size_t before = g_allocs;
+    const std::size_t before = allocsSoFar();
     Vector y = solveReference(model, d);
-    allocs += g_allocs - before;
+    allocs += allocsSoFar() - before;
     ++cycles;
     benchmark::DoNotOptimize(y.data());
   }
@@ -144,11 +106,11 @@ void BM_Level_N13_m6(benchmark::State& st) {
   std::size_t allocs = 0, cycles = 0;
   for (auto _ : st) {
     Q = Q0;
-    const std::size_t before = g_allocs;
+    const std::size_t before = allocsSoFar();
     levelOperators(J, a, Q, {}, 10.0, ws);
     r.noalias() = xref - J * rho;
     rho.noalias() += ws.K.leftCols(6) * r;
-    allocs += g_allocs - before;
+    allocs += allocsSoFar() - before;
     ++cycles;
     benchmark::DoNotOptimize(rho.data());
   }
@@ -181,10 +143,10 @@ void BM_ActionEvaluate(benchmark::State& st) {
   std::size_t allocs = 0, cycles = 0;
   for (auto _ : st) {
     t += 0.001;
-    const std::size_t before = g_allocs;
+    const std::size_t before = allocsSoFar();
     if (cycles % 500 == 0) as.setAction(am, static_cast<int>((cycles / 500) % 2), t);
     as.evaluate(am, t, d.transition);
-    allocs += g_allocs - before;
+    allocs += allocsSoFar() - before;
     ++cycles;
     benchmark::DoNotOptimize(d.transition.data());
   }
@@ -238,4 +200,12 @@ BENCHMARK(BM_H13_ReferenceSVD)->Repetitions(5)->ReportAggregatesOnly(true)->Unit
 BENCHMARK(BM_H20_ReferenceSVD)->Repetitions(5)->ReportAggregatesOnly(true)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ActionEvaluate)->Repetitions(5)->ReportAggregatesOnly(true)->Unit(benchmark::kMicrosecond);
 
-BENCHMARK_MAIN();
+// Arms the allocation monitor on the thread that runs the benchmarks (no ->Threads() here).
+int main(int argc, char** argv) {
+  uvms::alloc_monitor::arm(true);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -29,92 +29,121 @@ void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double
   }
 }
 
-void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
-                  double w, LevelCore& c) noexcept {
-  const Eigen::Index N = Q.rows();
-  const Eigen::Index m = c.m;
-  const double lam = reg.lambda;
-  const double eta = reg.eta;
+namespace {
 
-  // G = J Q, F = sqrt(A) G.
+// G = J Q and F = sqrt(A) G of the gathered rows.
+void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
   if (qIsIdentity) {
     c.Gc = c.Jc;
   } else {
-    c.Gc.resize(m, N);
+    c.Gc.resize(c.m, Q.rows());
     c.Gc.noalias() = c.Jc * Q;
   }
   c.F = c.sa.asDiagonal() * c.Gc;
+}
 
-  // X2 = pinv_reg(F^T F) F^T A^(3/2)  (G^T A^2 = F^T A^(3/2)).
+// X2 = pinv_reg(F^T F) F^T A^(3/2) as a matrix (G^T A^2 = F^T A^(3/2)); by the Gram identity (2)
+// X2 = F^T pinv_reg(F F^T) A^(3/2), an m x m problem, when m < N.
+void formX2(Eigen::Index N, const Regularisation& reg, LevelCore& c) noexcept {
+  const Eigen::Index m = c.m;
   c.X2.resize(N, m);
   if (m < N) {
-    // Gram identity (2): X2 = F^T pinv_reg(F F^T) A^(3/2), an m x m problem.
     c.S.resize(m, m);
     c.S.noalias() = c.F * c.F.transpose();
     c.rhs = c.a32.asDiagonal().toDenseMatrix();
     c.Z.resize(m, m);
-    c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
+    c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.Z);
     c.X2.noalias() = c.F.transpose() * c.Z;
   } else {
     c.S.resize(N, N);
     c.S.noalias() = c.F.transpose() * c.F;
     c.rhs.resize(N, m);
     c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
-    c.psd.apply(c.S, lam, eta, c.rhs, c.X2);
+    c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.X2);
   }
+}
+
+// Factored form (4): E = U V^T, R^T R = U^T U, Y = [F; sqrt(w) R V^T], so B + w E^T E = Y^T Y; forms Y
+// and the (m + r) x (m + r) Gram matrix S = Y Y^T. Any R with R^T R = U^T U gives the same Y^T Y:
+// Cholesky of the r x r Gram matrix (cheap), with the Householder QR of U as the fallback when U is
+// numerically rank deficient.
+void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) noexcept {
+  const int r = f.r;
+  const Eigen::Index p = c.m + r;
+  c.UtU.resize(r, r);
+  c.UtU.noalias() = f.U.leftCols(r).transpose() * f.U.leftCols(r);
+  c.lltR.compute(c.UtU);
+  c.RVt.resize(r, N);
+  if (c.lltR.info() == Eigen::Success) {
+    c.RVt.noalias() = c.lltR.matrixU() * f.V.leftCols(r).transpose();
+  } else {
+    c.qr.compute(f.U.leftCols(r));
+    c.RVt.noalias() =
+        c.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>() * f.V.leftCols(r).transpose();
+  }
+  c.Y.resize(p, N);
+  c.Y.topRows(c.m) = c.F;
+  c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
+  c.S.resize(p, p);
+  c.S.noalias() = c.Y * c.Y.transpose();
+}
+
+// N x N form: S = B + w (I - Q)^T (I - Q).
+void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
+  const Eigen::Index N = Q.rows();
+  c.E = -Q;
+  c.E.diagonal().array() += 1.0;
+  c.S.resize(N, N);
+  c.S.noalias() = c.F.transpose() * c.F;
+  c.S.noalias() += w * (c.E.transpose() * c.E);
+}
+
+bool useFactors(const Factors* f, Eigen::Index m, Eigen::Index N) noexcept {
+  return f && f->valid && m + f->r < N;
+}
+
+// QX2 = Q X2.
+void formQX2(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
+  if (qIsIdentity) {
+    c.QX2 = c.X2;
+  } else {
+    c.QX2.resize(Q.rows(), c.m);
+    c.QX2.noalias() = Q * c.X2;
+  }
+}
+
+}  // namespace
+
+void computeLevel(const SMat& Q, bool qIsIdentity, const Factors* factors, const Regularisation& reg,
+                  double w, LevelCore& c) noexcept {
+  const Eigen::Index N = Q.rows();
+  const Eigen::Index m = c.m;
+  formGF(Q, qIsIdentity, c);
+  formX2(N, reg, c);
 
   // X1 = pinv_reg(B + w E^T E) G^T A^2, E = I - Q.
   c.X1.resize(N, m);
   if (qIsIdentity || w == 0.0) {
     c.X1 = c.X2;  // E = 0 (first level) or no control-direction term: the same matrix as X2
-  } else if (factors && factors->valid && m + factors->r < N) {
-    // Factored form (4): E = U V^T, R^T R = U^T U, Y = [F; sqrt(w) R V^T], B + w E^T E = Y^T Y.
-    const int r = factors->r;
-    const Eigen::Index p = m + r;
-    // Any R with R^T R = U^T U gives the same Y^T Y: Cholesky of the r x r Gram matrix (cheap), with
-    // the Householder QR of U as the fallback when U is numerically rank deficient.
-    c.UtU.resize(r, r);
-    c.UtU.noalias() = factors->U.leftCols(r).transpose() * factors->U.leftCols(r);
-    c.lltR.compute(c.UtU);
-    c.RVt.resize(r, N);
-    if (c.lltR.info() == Eigen::Success) {
-      c.RVt.noalias() = c.lltR.matrixU() * factors->V.leftCols(r).transpose();
-    } else {
-      c.qr.compute(factors->U.leftCols(r));
-      c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>() *
-                        factors->V.leftCols(r).transpose();
-    }
-    c.Y.resize(p, N);
-    c.Y.topRows(m) = c.F;
-    c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
-    c.S.resize(p, p);
-    c.S.noalias() = c.Y * c.Y.transpose();
+  } else if (useFactors(factors, m, N)) {
+    formFactoredGram(*factors, w, N, c);
+    const Eigen::Index p = m + factors->r;
     c.rhs.setZero(p, m);
     c.rhs.topRows(m).diagonal() = c.a32;
     c.Z.resize(p, m);
-    c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
+    c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.Z);
     c.X1.noalias() = c.Y.transpose() * c.Z;
   } else {
-    // N x N form: B + w (I - Q)^T (I - Q).
-    c.E = -Q;
-    c.E.diagonal().array() += 1.0;
-    c.S.resize(N, N);
-    c.S.noalias() = c.F.transpose() * c.F;
-    c.S.noalias() += w * (c.E.transpose() * c.E);
+    formDenseControlNormal(Q, w, c);
     c.rhs.resize(N, m);
     c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
-    c.psd.apply(c.S, lam, eta, c.rhs, c.X1);
+    c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.X1);
   }
 
   // W = G X1, K = Q X2 W.
   c.Wc.resize(m, m);
   c.Wc.noalias() = c.Gc * c.X1;
-  if (qIsIdentity) {
-    c.QX2 = c.X2;
-  } else {
-    c.QX2.resize(N, m);
-    c.QX2.noalias() = Q * c.X2;
-  }
+  formQX2(Q, qIsIdentity, c);
   c.Kc.resize(N, m);
   c.Kc.noalias() = c.QX2 * c.Wc;
 }
@@ -125,14 +154,7 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   const Eigen::Index m = c.m;
   const double lam = reg.lambda;
   const double eta = reg.eta;
-
-  if (qIsIdentity) {
-    c.Gc = c.Jc;
-  } else {
-    c.Gc.resize(m, N);
-    c.Gc.noalias() = c.Jc * Q;
-  }
-  c.F = c.sa.asDiagonal() * c.Gc;
+  formGF(Q, qIsIdentity, c);
 
   // s = A^(3/2) r, so that G^T A^2 r = F^T s.
   c.tmpm = c.a32.cwiseProduct(r);
@@ -142,38 +164,16 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   const bool x1IsX2 = qIsIdentity || w == 0.0;
   if (x1IsX2) {
     // computed below together with X2
-  } else if (factors && factors->valid && m + factors->r < N) {
-    const int rr = factors->r;
-    const Eigen::Index p = m + rr;
-    // Any R with R^T R = U^T U gives the same Y^T Y: Cholesky of the r x r Gram matrix (cheap), with
-    // the Householder QR of U as the fallback when U is numerically rank deficient.
-    c.UtU.resize(rr, rr);
-    c.UtU.noalias() = factors->U.leftCols(rr).transpose() * factors->U.leftCols(rr);
-    c.lltR.compute(c.UtU);
-    c.RVt.resize(rr, N);
-    if (c.lltR.info() == Eigen::Success) {
-      c.RVt.noalias() = c.lltR.matrixU() * factors->V.leftCols(rr).transpose();
-    } else {
-      c.qr.compute(factors->U.leftCols(rr));
-      c.RVt.noalias() = c.qr.matrixQR().topLeftCorner(rr, rr).triangularView<Eigen::Upper>() *
-                        factors->V.leftCols(rr).transpose();
-    }
-    c.Y.resize(p, N);
-    c.Y.topRows(m) = c.F;
-    c.Y.bottomRows(rr) = std::sqrt(w) * c.RVt;
-    c.S.resize(p, p);
-    c.S.noalias() = c.Y * c.Y.transpose();
+  } else if (useFactors(factors, m, N)) {
+    formFactoredGram(*factors, w, N, c);
+    const Eigen::Index p = m + factors->r;
     c.v2.setZero(p);
     c.v2.head(m) = c.tmpm;
     c.v3.resize(p);
     c.psd.apply(c.S, lam, eta, c.v2, c.v3);
     c.v1.noalias() = c.Y.transpose() * c.v3;
   } else {
-    c.E = -Q;
-    c.E.diagonal().array() += 1.0;
-    c.S.resize(N, N);
-    c.S.noalias() = c.F.transpose() * c.F;
-    c.S.noalias() += w * (c.E.transpose() * c.E);
+    formDenseControlNormal(Q, w, c);
     c.v2.resize(N);
     c.v2.noalias() = c.F.transpose() * c.tmpm;
     c.psd.apply(c.S, lam, eta, c.v2, c.v1);
@@ -181,31 +181,12 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
 
   if (needQUpdate || x1IsX2) {
     // X2 as a matrix (needed for Q <- Q - Q X2 G), then t1 = X2 r if X1 = X2.
-    c.X2.resize(N, m);
-    if (m < N) {
-      c.S.resize(m, m);
-      c.S.noalias() = c.F * c.F.transpose();
-      c.rhs = c.a32.asDiagonal().toDenseMatrix();
-      c.Z.resize(m, m);
-      c.psd.apply(c.S, lam, eta, c.rhs, c.Z);
-      c.X2.noalias() = c.F.transpose() * c.Z;
-    } else {
-      c.S.resize(N, N);
-      c.S.noalias() = c.F.transpose() * c.F;
-      c.rhs.resize(N, m);
-      c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
-      c.psd.apply(c.S, lam, eta, c.rhs, c.X2);
-    }
+    formX2(N, reg, c);
     if (x1IsX2) c.v1.noalias() = c.X2 * r;
     // wv = W r = G t1; delta = Q X2 wv.
     c.v2.resize(m);
     c.v2.noalias() = c.Gc * c.v1;
-    if (qIsIdentity) {
-      c.QX2 = c.X2;
-    } else {
-      c.QX2.resize(N, m);
-      c.QX2.noalias() = Q * c.X2;
-    }
+    formQX2(Q, qIsIdentity, c);
     delta.noalias() = c.QX2 * c.v2;
     return;
   }
