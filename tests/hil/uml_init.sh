@@ -6,7 +6,7 @@
 UML_VERDICT=UML-HIL-DONE
 . "$UVMS_ROOT/tests/uml/guest_can.sh"
 export PYTHONPATH="$UVMS_PYTHONPATH"
-mkdir -p /tmp/out
-if [ -n "$UVMS_OUT" ]; then mount -t hostfs none /tmp/out -o "$UVMS_OUT" || echo "uml: cannot mount $UVMS_OUT"; fi
-"$PY" "$UVMS_ROOT/tests/hil/hil_suite.py" --backend socketcan --uvmsd "$UVMS_UVMSD" --out /tmp/out $(printf '%s' "$UVMS_SUITE_ARGS" | tr '+' ' ')
+mkdir -p /run/out
+if [ -n "$UVMS_OUT" ]; then mount -t hostfs none /run/out -o "$UVMS_OUT" || echo "uml: cannot mount $UVMS_OUT"; fi
+"$PY" "$UVMS_ROOT/tests/hil/hil_suite.py" --backend socketcan --uvmsd "$UVMS_UVMSD" --out /run/out $(printf '%s' "$UVMS_SUITE_ARGS" | tr '+' ' ')
 finish $?

@@ -4,12 +4,15 @@
 # is not needed on the host), creates vcan0 and a loopback with a multicast route (LCM udpm stays on the
 # guest's loopback: the guest has no other network device). Defines finish RC, which prints
 # "$UML_VERDICT rc=RC" and powers off (linux.uml exits 0 whatever happens inside: that line is the
-# verdict). Variables from the kernel command line: UVMS_ROOT.
+# verdict). Variables from the kernel command line: UVMS_ROOT. Scratch space: /run (HOME, TMPDIR).
 export PATH=/usr/sbin:/usr/bin:/sbin:/bin
-export HOME=/tmp PYTHONDONTWRITEBYTECODE=1
 mount -t proc proc /proc 2>/dev/null
 mount -t sysfs sys /sys 2>/dev/null
-mount -t tmpfs tmp /tmp 2>/dev/null
+# Writable scratch on /run, not /tmp: the project (a CI clone, say) may itself live under the host's
+# /tmp, which a tmpfs there would hide.
+mount -t tmpfs scratch /run 2>/dev/null
+mkdir -p /run/tmp
+export HOME=/run TMPDIR=/run/tmp PYTHONDONTWRITEBYTECODE=1
 mount -t tmpfs shm /dev/shm 2>/dev/null
 finish() {
   echo "$UML_VERDICT rc=$1"
