@@ -43,29 +43,44 @@ def _finite_float(text: str) -> float:
     return v
 
 
-def add_run_options(p: argparse.ArgumentParser, default_duration: float = 120.0) -> None:
-    """Options shared by the `sim` subcommands (also used by uvms.coop_cli)."""
+def add_run_options(
+    p: argparse.ArgumentParser,
+    *,
+    what: str = "mission",
+    dt: float | None = 0.01,
+    duration: float | None = 120.0,
+    goal_default: str = "the mission's",
+    config_help: str = "mission YAML (default: the shipped one)",
+    transition_option: bool = True,
+) -> None:
+    """Options shared by the `sim` subcommands (single, dual and, from uvms.coop_cli, coop).
+
+    A default of None leaves the value to the scenario file (`what`'s)."""
     p.add_argument("--out", required=True, type=Path, help="output directory (created)")
     p.add_argument(
         "--goal",
         nargs=6,
         type=_finite_float,
         metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
-        help="object goal: position [m] and roll pitch yaw [deg] in the world frame (default: the mission's)",
+        help="object goal: position [m] and roll pitch yaw [deg] in the world frame "
+        f"(default: {goal_default})",
     )
-    p.add_argument("--dt", type=_positive_float, default=0.01, help="control period [s] (default 0.01)")
+    dt_text = f"{dt:g}" if dt is not None else f"the {what}'s"
+    p.add_argument("--dt", type=_positive_float, default=dt, help=f"control period [s] (default {dt_text})")
+    duration_text = f"{duration:g}" if duration is not None else f"the {what}'s"
     p.add_argument(
         "--duration",
         type=_positive_float,
-        default=default_duration,
-        help=f"mission length [s] (default {default_duration:g})",
+        default=duration,
+        help=f"{what} length [s] (default {duration_text})",
     )
-    p.add_argument("--config", type=Path, help="mission YAML (default: the shipped one)")
-    p.add_argument(
-        "--no-transition",
-        action="store_true",
-        help="instantaneous phase switches (discontinuous baseline, for tests)",
-    )
+    p.add_argument("--config", type=Path, help=config_help)
+    if transition_option:
+        p.add_argument(
+            "--no-transition",
+            action="store_true",
+            help="instantaneous phase switches (discontinuous baseline, for tests)",
+        )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .cli import EXIT_ERROR, EXIT_OK, EXIT_USAGE, _finite_float, _positive_float, _Progress
+from .cli import EXIT_ERROR, EXIT_OK, EXIT_USAGE, _Progress, add_run_options
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -24,20 +24,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         choices=("mean", "weighted", "projected"),
         help="common-velocity rule (default: the scenario's, weighted)",
     )
-    p.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    p.add_argument(
-        "--goal",
-        nargs=6,
-        type=_finite_float,
-        metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
-        help="object goal: position [m] and roll pitch yaw [deg] "
-        "(default: the scenario's (8, 5, 1), 30 deg about X)",
+    add_run_options(
+        p,
+        what="scenario",
+        dt=None,
+        duration=None,
+        goal_default="the scenario's (8, 5, 1), 30 deg about X",
+        config_help="scenario YAML (default: config/coop_<N>.yaml)",
+        transition_option=False,
     )
-    p.add_argument("--dt", type=_positive_float, help="control period [s] (default: the scenario's, 0.01)")
-    p.add_argument("--duration", type=_positive_float, help="run length [s] (default: the scenario's, 150)")
-    p.add_argument("--config", type=Path, help="scenario YAML (default: config/coop_<N>.yaml)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
     p.set_defaults(func=run_coop)
     return p
 

@@ -41,19 +41,33 @@ bool validForSend(const Frame& f) noexcept {
 constexpr std::size_t kCmsgSpace =
     CMSG_SPACE(sizeof(std::uint32_t)) + CMSG_SPACE(sizeof(struct timeval)) + 64;
 
-// Parses the ancillary data of one recvmsg: kernel drop counter and timestamp.
-void parseCmsg(msghdr& msg, std::uint32_t& drops, bool& have_drops, double& stamp) noexcept {
+// One non-blocking recvmsg into msg (whose iov and name the caller set) with the ancillary data in cmsg:
+// counts receive errors, and the kernel's drop counter (SO_RXQ_OVFL) as overruns, and returns the
+// kernel's receive timestamp (SO_TIMESTAMP) in stamp. Returns the byte count, or -1 if nothing came.
+ssize_t receiveCounted(int fd, msghdr& msg, char* cmsg, BusCounters& counters, std::uint32_t& kernel_drops,
+                       double& stamp) noexcept {
+  msg.msg_control = cmsg;
+  msg.msg_controllen = kCmsgSpace;
+  const ssize_t n = ::recvmsg(fd, &msg, MSG_DONTWAIT);
+  if (n < 0) {
+    if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++counters.rx_errors;
+    return -1;
+  }
+  stamp = 0.0;
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
     if (c->cmsg_level != SOL_SOCKET) continue;
     if (c->cmsg_type == SO_RXQ_OVFL) {
+      std::uint32_t drops = 0;
       std::memcpy(&drops, CMSG_DATA(c), sizeof(drops));
-      have_drops = true;
+      counters.rx_overruns += static_cast<std::uint32_t>(drops - kernel_drops);
+      kernel_drops = drops;
     } else if (c->cmsg_type == SO_TIMESTAMP) {
       timeval tv{};
       std::memcpy(&tv, CMSG_DATA(c), sizeof(tv));
       stamp = static_cast<double>(tv.tv_sec) + 1e-6 * static_cast<double>(tv.tv_usec);
     }
   }
+  return n;
 }
 
 class SocketCanBus final : public Bus {
@@ -111,21 +125,9 @@ class SocketCanBus final : public Bus {
       msghdr msg{};
       msg.msg_iov = &iov;
       msg.msg_iovlen = 1;
-      msg.msg_control = cmsg_;
-      msg.msg_controllen = sizeof(cmsg_);
-      const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
-      if (n < 0) {
-        if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++counters_.rx_errors;
-        return false;
-      }
-      std::uint32_t drops = 0;
-      bool have_drops = false;
       double stamp = 0.0;
-      parseCmsg(msg, drops, have_drops, stamp);
-      if (have_drops && drops != kernel_drops_) {
-        counters_.rx_overruns += static_cast<std::uint32_t>(drops - kernel_drops_);
-        kernel_drops_ = drops;
-      }
+      const ssize_t n = receiveCounted(fd_, msg, cmsg_, counters_, kernel_drops_, stamp);
+      if (n < 0) return false;
       if (n != static_cast<ssize_t>(sizeof(cf)) || cf.can_dlc > 8) {  // CAN FD or truncated
         ++counters_.rx_malformed;
         continue;
@@ -244,21 +246,9 @@ class UdpMulticastBus final : public Bus {
       msg.msg_namelen = sizeof(from);
       msg.msg_iov = &iov;
       msg.msg_iovlen = 1;
-      msg.msg_control = cmsg_;
-      msg.msg_controllen = sizeof(cmsg_);
-      const ssize_t n = ::recvmsg(rx_, &msg, MSG_DONTWAIT);
-      if (n < 0) {
-        if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++counters_.rx_errors;
-        return false;
-      }
-      std::uint32_t drops = 0;
-      bool have_drops = false;
       double stamp = 0.0;
-      parseCmsg(msg, drops, have_drops, stamp);
-      if (have_drops && drops != kernel_drops_) {
-        counters_.rx_overruns += static_cast<std::uint32_t>(drops - kernel_drops_);
-        kernel_drops_ = drops;
-      }
+      const ssize_t n = receiveCounted(rx_, msg, cmsg_, counters_, kernel_drops_, stamp);
+      if (n < 0) return false;
       if (from.sin_port == own_port_) continue;  // our own datagram looped back
       if ((msg.msg_flags & MSG_TRUNC) != 0) {
         ++counters_.rx_malformed;
