@@ -4,11 +4,17 @@ include(GNUInstallDirs)
 add_executable(uvmsd uvmsd.cpp)
 target_link_libraries(uvmsd PRIVATE uvms_daemon uvms_alloc_monitor uvms_warnings)
 
-set(UVMS_SYSCONF_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/uvms)
-configure_file(systemd/uvmsd.service.in ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.service @ONLY)
-
 install(TARGETS uvmsd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.service DESTINATION lib/systemd/system COMPONENT daemon)
+# The unit names the installed binary and configuration, so it is written at install time, for the
+# prefix given then (`cmake --install --prefix P`), not the one configured.
+set(_unit_in ${CMAKE_CURRENT_SOURCE_DIR}/systemd/uvmsd.service.in)
+set(_unit_out ${CMAKE_CURRENT_BINARY_DIR}/uvmsd.service)
+install(CODE "
+  set(UVMS_BIN_DIR \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}\")
+  set(UVMS_SYSCONF_DIR \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_SYSCONFDIR}/uvms\")
+  configure_file(\"${_unit_in}\" \"${_unit_out}\" @ONLY)
+" COMPONENT daemon)
+install(FILES ${_unit_out} DESTINATION lib/systemd/system COMPONENT daemon)
 # The daemon configuration references the mission, which references the vehicle file and the URDF
 # (relative paths): the set is installed together, as examples and as the unit's configuration.
 set(_cfg ${PROJECT_SOURCE_DIR}/config)
