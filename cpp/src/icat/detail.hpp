@@ -94,8 +94,11 @@ struct LevelCore {
   SVec tmpm;
   SVec tmpN;
   SVec v1, v2, v3;
+  SMat FtF;  // F^T F of the dense control-regularised form, kept for the damping level's X2
   int idx[kMaxDim];
-  int m = 0;  // active rows
+  int m = 0;                 // active rows
+  bool jIsIdentity = false;  // J = I with A = I (the final damping level): G = Q, F = G exactly
+  bool ftfValid = false;     // FtF holds F^T F of the current level
   PsdSolver psd;
   Eigen::HouseholderQR<SMat> qr;
   Eigen::LLT<SMat> lltR;

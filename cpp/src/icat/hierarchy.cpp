@@ -246,7 +246,10 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
   auto applyIncrement = [&](const Regularisation& reg, const detail::Factors* fac, bool qId,
                             bool needQ) noexcept {
     w.r.resize(c.m);
-    w.r.noalias() = c.xc - c.Jc * w.rho;
+    if (c.jIsIdentity)
+      w.r = c.xc - w.rho;  // J = I: the same values without the product
+    else
+      w.r.noalias() = c.xc - c.Jc * w.rho;
     detail::computeLevelDelta(w.Q, qId, fac, reg, model.w(), c, w.r, needQ, w.delta);
     if (sat.enabled) {
       const double s = saturationFactor(w.delta.data(), w.hi.data(), w.lo.data(), N);
@@ -292,7 +295,9 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
     c.a32.setOnes(N);
     c.xc.setZero(N);
     for (int i = 0; i < N; ++i) c.idx[i] = i;
+    c.jIsIdentity = true;
     applyIncrement(model.damping(), nullptr, false, false);
+    c.jIsIdentity = false;
     ++processed;
   }
   if (sat.enabled) {

@@ -31,8 +31,15 @@ void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double
 
 namespace {
 
-// G = J Q and F = sqrt(A) G of the gathered rows.
+// G = J Q and F = sqrt(A) G of the gathered rows. For J = I, A = I (damping level) G = Q and F = G
+// without the products: I Q and 1 * G are exactly Q and G in floating point.
 void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
+  c.ftfValid = false;
+  if (c.jIsIdentity) {
+    c.Gc = Q;
+    c.F = c.Gc;
+    return;
+  }
   if (qIsIdentity) {
     c.Gc = c.Jc;
   } else {
@@ -93,8 +100,10 @@ void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
   const Eigen::Index N = Q.rows();
   c.E = -Q;
   c.E.diagonal().array() += 1.0;
-  c.S.resize(N, N);
-  c.S.noalias() = c.F.transpose() * c.F;
+  c.FtF.resize(N, N);
+  c.FtF.noalias() = c.F.transpose() * c.F;
+  c.ftfValid = true;
+  c.S = c.FtF;
   c.S.noalias() += w * (c.E.transpose() * c.E);
 }
 
@@ -203,8 +212,12 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
     c.psd.apply(c.S, lam, eta, c.tmpm, c.v2);
     c.v3.noalias() = c.F.transpose() * c.v2;
   } else {
-    c.S.resize(N, N);
-    c.S.noalias() = c.F.transpose() * c.F;
+    if (c.ftfValid) {
+      c.S = c.FtF;  // the F^T F formed for X1 above, the same product
+    } else {
+      c.S.resize(N, N);
+      c.S.noalias() = c.F.transpose() * c.F;
+    }
     c.v2.resize(N);
     c.v2.noalias() = c.F.transpose() * c.tmpm;
     c.psd.apply(c.S, lam, eta, c.v2, c.v3);

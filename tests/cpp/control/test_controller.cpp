@@ -8,6 +8,7 @@
 #include <functional>
 
 #include "support/alloc_counter.hpp"
+#include "support/temp_path.hpp"
 #include "uvms/control/controller.hpp"
 #include "uvms/icat/actions.hpp"
 #include "uvms/icat/hierarchy.hpp"
@@ -212,7 +213,7 @@ class ConfigErrors : public ::testing::Test {
     YAML::Node root = YAML::LoadFile(cfg(base));
     root["vehicle"] = cfg(root["vehicle"].as<std::string>());
     edit(root);
-    const std::string file = ::testing::TempDir() + "uvms_bad_mission.yaml";
+    const std::string file = uvms::testing::tempPath("uvms_bad_mission.yaml");
     {
       std::ofstream f(file);
       f << YAML::Dump(root);

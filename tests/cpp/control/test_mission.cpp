@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "support/temp_path.hpp"
 #include "uvms/control/controller.hpp"
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/model/lie.hpp"
@@ -155,7 +156,7 @@ TEST(Mission, DualArmDriftCorrectionReducesClosedChainError) {
   YAML::Node root = YAML::LoadFile(cfg("mission_dual.yaml"));
   root["vehicle"] = cfg(root["vehicle"].as<std::string>());
   root["tasks"][0]["drift_gain"] = 1.0;
-  const std::string file = ::testing::TempDir() + "uvms_dual_drift.yaml";
+  const std::string file = uvms::testing::tempPath("uvms_dual_drift.yaml");
   {
     std::ofstream f(file);
     f << YAML::Dump(root);

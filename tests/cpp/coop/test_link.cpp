@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "support/alloc_counter.hpp"
+#include "support/temp_path.hpp"
 #include "uvms/coop/link.hpp"
 
 using namespace uvms;
@@ -120,7 +121,7 @@ TEST(CoopLink, MemqCarriesOnlyBytesAndForeignTrafficIsRejected) {
 }
 
 TEST(CoopLink, FileLogRoundTrip) {
-  const std::string path = ::testing::TempDir() + "coop_link_file.lcm";
+  const std::string path = uvms::testing::tempPath("coop_link_file.lcm");
   std::remove(path.c_str());
   {
     LcmBus bus("file://" + path + "?mode=w");

@@ -7,6 +7,7 @@
 #include <map>
 #include <string>
 
+#include "support/temp_path.hpp"
 #include "uvms/coop/scenario.hpp"
 
 using namespace uvms;
@@ -134,7 +135,7 @@ TEST(CoopScenario, Check21ContinuityHalvesWithDt) {
 }
 
 TEST(CoopScenario, DeterministicAndLogHoldsEveryAgentAndMessage) {
-  const std::string log = ::testing::TempDir() + "coop_scenario_test.lcm";
+  const std::string log = uvms::testing::tempPath("coop_scenario_test.lcm");
   std::remove(log.c_str());
   const Outcome a = runScenario("coop_3.yaml", "weighted", 0.01, 3.0, log);
   const Outcome b = runScenario("coop_3.yaml", "weighted", 0.01, 3.0);

@@ -4,6 +4,7 @@
 #include <regex>
 #include <string>
 
+#include "support/temp_path.hpp"
 #include "uvms/daemon/config.hpp"
 #include "uvms/daemon/daemon.hpp"
 
@@ -129,7 +130,7 @@ TEST(DaemonConfig, MissingSectionsAndBadFiles) {
   std::string text = shipped();
   const auto p = text.find("      - {name: arm_joint7");
   text.erase(p, text.find('\n', p) - p + 1);
-  const std::string path = ::testing::TempDir() + "/uvmsd_six_joints.yaml";
+  const std::string path = uvms::testing::tempPath("uvmsd_six_joints.yaml");
   {
     std::ofstream f(path);
     f << std::regex_replace(text, std::regex("mission: mission_single.yaml"),

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "support/temp_path.hpp"
 #include "uvms/model/uvms_model.hpp"
 
 namespace {
@@ -116,7 +117,7 @@ TEST(Config, UrdfProblemsNameBothFiles) {
       },
       "arms[0].urdf", "broken chain");
   // a URDF with a prismatic joint
-  const std::string path = ::testing::TempDir() + "/prismatic_arm.urdf";
+  const std::string path = uvms::testing::tempPath("prismatic_arm.urdf");
   {
     std::ifstream in(kConfigDir + "/arm7.urdf");
     std::stringstream ss;

@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "support/alloc_counter.hpp"
+#include "support/temp_path.hpp"
 #include "uvms/model/lie.hpp"
 #include "uvms/sim/mission.hpp"
 
@@ -189,7 +190,7 @@ TEST_F(ShippedMission, BaselineWithoutTransitionJumps) {
 }
 
 TEST(Mission, DeterministicAndLogsEveryCycle) {
-  const std::string log = std::string(::testing::TempDir()) + "mission_log.lcm";
+  const std::string log = uvms::testing::tempPath("mission_log.lcm");
   SimRun a = runMission(0.01, 5.0, true, nullptr, log);
   SimRun b = runMission(0.01, 5.0);
   ASSERT_EQ(a.rec().steps, 500);
@@ -221,7 +222,7 @@ TEST(Mission, DeterministicAndLogsEveryCycle) {
 }
 
 TEST(Mission, StepDoesNotAllocate) {
-  const std::string log = std::string(::testing::TempDir()) + "mission_alloc.lcm";
+  const std::string log = uvms::testing::tempPath("mission_alloc.lcm");
   MissionOptions o;
   o.duration = 40.0;
   o.log_path = log;

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "support/alloc_counter.hpp"
+#include "support/temp_path.hpp"
 #include "uvms/sim/telemetry.hpp"
 
 namespace {
@@ -26,7 +27,7 @@ TelemetryLayout layout(int arms) {
 }
 
 std::string tmpPath(const char* name) {
-  return std::string(::testing::TempDir()) + name;
+  return uvms::testing::tempPath(name);
 }
 
 TEST(Telemetry, EveryCycleIsLoggedAndDecodes) {
