@@ -17,12 +17,12 @@ uvms::daemon::Daemon* g_daemon = nullptr;
 // The status message's cycle_allocations = 0 means something only if the monitor sees allocations:
 // allocate once while armed and check that it was counted.
 bool allocationMonitorWorks() {
-  const std::uint64_t before = uvms::alloc_monitor::totalCount();
+  const std::uint64_t before = uvms::alloc_monitor::threadCount();
   uvms::alloc_monitor::arm(true);
   void* volatile p = std::malloc(64);
   uvms::alloc_monitor::arm(false);
   std::free(p);
-  return uvms::alloc_monitor::totalCount() > before;
+  return uvms::alloc_monitor::threadCount() > before;
 }
 void onSignal(int) {
   if (g_daemon) g_daemon->requestStop();
@@ -51,10 +51,9 @@ int main(int argc, char** argv) {
   std::string config, check;
   uvms::daemon::DaemonOptions opt;
   if (allocationMonitorWorks()) {
-    opt.arm_allocation_monitor = &uvms::alloc_monitor::arm;  // counts the control thread's cycles
-    // Allocations counted since the self-check (which made one on purpose).
-    static const std::uint64_t baseline = uvms::alloc_monitor::totalCount();
-    opt.allocation_count = [] { return uvms::alloc_monitor::totalCount() - baseline; };
+    // Both called on the control thread: its own count, armed only around its cycles.
+    opt.arm_allocation_monitor = &uvms::alloc_monitor::arm;
+    opt.allocation_count = &uvms::alloc_monitor::threadCount;
   } else {
     std::fprintf(stderr, "uvmsd: warning: heap allocation monitor inactive (cycle_allocations = -1)\n");
   }

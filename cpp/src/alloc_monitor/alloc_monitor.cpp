@@ -1,6 +1,5 @@
 #include "uvms/alloc_monitor/alloc_monitor.hpp"
 
-#include <atomic>
 #include <cerrno>
 #include <cstddef>
 
@@ -17,11 +16,9 @@ void __libc_free(void*);
 namespace {
 thread_local bool g_armed = false;
 thread_local std::uint64_t g_thread = 0;
-std::atomic<std::uint64_t> g_total{0};
 inline void note() noexcept {
   if (g_armed) {
     ++g_thread;
-    g_total.fetch_add(1, std::memory_order_relaxed);
   }
 }
 }  // namespace
@@ -68,8 +65,5 @@ void resetThread() noexcept {
 }
 std::uint64_t threadCount() noexcept {
   return g_thread;
-}
-std::uint64_t totalCount() noexcept {
-  return g_total.load(std::memory_order_relaxed);
 }
 }  // namespace uvms::alloc_monitor

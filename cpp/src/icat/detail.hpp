@@ -98,7 +98,6 @@ struct LevelCore {
   int idx[kMaxDim];
   int m = 0;                 // active rows
   bool jIsIdentity = false;  // J = I with A = I (the final damping level): G = Q, F = G exactly
-  bool ftfValid = false;     // FtF holds F^T F of the current level
   PsdSolver psd;
   Eigen::HouseholderQR<SMat> qr;
   Eigen::LLT<SMat> lltR;

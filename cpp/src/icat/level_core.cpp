@@ -34,7 +34,6 @@ namespace {
 // G = J Q and F = sqrt(A) G of the gathered rows. For J = I, A = I (damping level) G = Q and F = G
 // without the products: I Q and 1 * G are exactly Q and G in floating point.
 void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
-  c.ftfValid = false;
   if (c.jIsIdentity) {
     c.Gc = Q;
     c.F = c.Gc;
@@ -102,7 +101,6 @@ void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
   c.E.diagonal().array() += 1.0;
   c.FtF.resize(N, N);
   c.FtF.noalias() = c.F.transpose() * c.F;
-  c.ftfValid = true;
   c.S = c.FtF;
   c.S.noalias() += w * (c.E.transpose() * c.E);
 }
@@ -171,9 +169,10 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   // t1 = X1 r = pinv_reg(B + w E^T E) F^T s.
   c.v1.resize(N);
   const bool x1IsX2 = qIsIdentity || w == 0.0;
+  const bool dense = !x1IsX2 && !useFactors(factors, m, N);  // X1 by the N x N form: c.FtF = F^T F
   if (x1IsX2) {
     // computed below together with X2
-  } else if (useFactors(factors, m, N)) {
+  } else if (!dense) {
     formFactoredGram(*factors, w, N, c);
     const Eigen::Index p = m + factors->r;
     c.v2.setZero(p);
@@ -212,7 +211,7 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
     c.psd.apply(c.S, lam, eta, c.tmpm, c.v2);
     c.v3.noalias() = c.F.transpose() * c.v2;
   } else {
-    if (c.ftfValid) {
+    if (dense) {
       c.S = c.FtF;  // the F^T F formed for X1 above, the same product
     } else {
       c.S.resize(N, N);

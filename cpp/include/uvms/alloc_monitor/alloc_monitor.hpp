@@ -12,6 +12,5 @@ namespace uvms::alloc_monitor {
 void arm(bool on) noexcept;            // start/stop counting this thread's allocations
 void resetThread() noexcept;           // this thread's count back to zero
 std::uint64_t threadCount() noexcept;  // this thread's allocations while armed, since its last reset
-std::uint64_t totalCount() noexcept;   // every thread's allocations while armed (never reset)
 
 }  // namespace uvms::alloc_monitor

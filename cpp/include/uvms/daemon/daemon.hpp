@@ -25,7 +25,8 @@ struct DaemonOptions {
   double duration = 0.0;     // s of daemon time to run (0: until SHUTDOWN or a signal)
   bool verbose = true;       // one line per mode change / fault on stderr
   // Allocation monitor of the executable (uvmsd interposes malloc): armed around every control cycle of
-  // the control thread; the count goes into daemon_status_t.cycle_allocations. Null: not monitored.
+  // the control thread; that thread's count goes into daemon_status_t.cycle_allocations. Null: not
+  // monitored.
   void (*arm_allocation_monitor)(bool) = nullptr;
   std::uint64_t (*allocation_count)() = nullptr;
 };
