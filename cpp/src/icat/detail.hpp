@@ -45,6 +45,10 @@ bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexce
 void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept;
 // x <- H^T x (transpose) or x <- H x for H = H_0 ... H_{n-2} of tridiagonalize().
 void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose) noexcept;
+// V = H G: the eigenvector matrix of the tridiagonalised A, from its reflectors (tridiagonalize()) and
+// the logged QR rotations (tridiagonalEigen()), each rotation applied on the right in order, as Eigen's
+// QR step applies it to its eigenvector matrix.
+void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log, SMat& V) noexcept;
 
 // out = pinv_reg(S; lambda, eta) * rhs for a symmetric positive semi-definite S (d x d).
 // Shortcut (3): if LLT of S - eta I succeeds, every eigenvalue exceeds eta, b(.) = 0 there and
@@ -54,11 +58,12 @@ void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose
 // formed.
 struct PsdSolver {
   Eigen::LLT<SMat> llt;
-  Eigen::SelfAdjointEigenSolver<SMat> eig;  // several rhs columns, or the rotation log overflowed
+  Eigen::SelfAdjointEigenSolver<SMat> eig;  // fallback: no QR convergence or the rotation log overflowed
   SVec hcoeffs;
   SVec work;
   RotationLog rot;
   SMat shifted;
+  SMat V;  // eigenvectors, several right-hand-side columns
   SMat tmp;
   SVec f;
   SVec diag;
@@ -94,6 +99,7 @@ struct LevelCore {
   SVec tmpm;
   SVec tmpN;
   SVec v1, v2, v3;
+  SMat Ft;   // F^T (or U^T, E^T) for the products with a transposed left operand
   SMat FtF;  // F^T F of the dense control-regularised form, kept for the damping level's X2
   int idx[kMaxDim];
   int m = 0;                 // active rows
@@ -153,19 +159,18 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
     }
   }
   ++eigenCount;
-  // The spectral form only for one column, where the saving is largest (O(d^2) instead of O(d^3) after
-  // the tridiagonalisation). For the matrix right-hand sides (X2 for Q's update) forming V kept the
-  // rounding closer to the SVD reference (hardest test trial 6.5e-13 vs 1.1e-12 relative).
-  if (rhs.cols() == 1) {
-    // Scale to [-1, 1] like SelfAdjointEigenSolver (no over- or underflow in the QR), lower triangle.
-    double scale = 0.0;
-    for (Eigen::Index j = 0; j < d; ++j)
-      for (Eigen::Index i = j; i < d; ++i) scale = std::max(scale, std::abs(Sm(i, j)));
-    if (scale == 0.0) scale = 1.0;
-    shifted = Sm / scale;
-    tridiagonalize(shifted, diag, sub, hcoeffs);
-    if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot)) {
-      // work = G^T H^T rhs, scaled by f(eigenvalue), then out = H G work.
+  // Spectral form V f(L) V^T rhs. Scale to [-1, 1] like SelfAdjointEigenSolver (no over- or underflow in
+  // the QR), lower triangle only.
+  double scale = 0.0;
+  for (Eigen::Index j = 0; j < d; ++j)
+    for (Eigen::Index i = j; i < d; ++i) scale = std::max(scale, std::abs(Sm(i, j)));
+  if (scale == 0.0) scale = 1.0;
+  shifted = Sm / scale;
+  tridiagonalize(shifted, diag, sub, hcoeffs);
+  if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot)) {
+    if (rhs.cols() == 1) {
+      // One column, where the saving is largest: V is never formed (O(d^2) per rotation sweep instead of
+      // O(d^3)): work = G^T H^T rhs, scaled by f(eigenvalue), then out = H G work.
       work = rhs;
       applyReflectors(shifted, hcoeffs, work, true);
       for (int t = 0; t < rot.count; ++t) {
@@ -187,8 +192,19 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
       out = work;
       return;
     }
+    // Several columns (X2 for Q's update): V formed explicitly, as SelfAdjointEigenSolver does, which
+    // kept the rounding closer to the SVD reference than applying the factors column by column (hardest
+    // test trial 6.5e-13 vs 1.1e-12 relative), without Eigen's generic small-size overhead.
+    formEigenvectors(shifted, hcoeffs, rot, V);
+    f.resize(d);
+    for (Eigen::Index i = 0; i < d; ++i) f(i) = regInverse(diag(i) * scale, lambda, eta);
+    tmp.resize(d, rhs.cols());
+    tmp.noalias() = V.transpose() * rhs;
+    for (Eigen::Index i = 0; i < d; ++i) tmp.row(i) *= f(i);
+    out.noalias() = V * tmp;
+    return;
   }
-  eig.compute(Sm, Eigen::ComputeEigenvectors);
+  eig.compute(Sm, Eigen::ComputeEigenvectors);  // the QR did not converge or the log overflowed
   f.resize(d);
   for (Eigen::Index i = 0; i < d; ++i) f(i) = regInverse(eig.eigenvalues()(i), lambda, eta);
   tmp.resize(d, rhs.cols());

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "detail.hpp"
+#include "small_gemm.hpp"
 #include "uvms/icat/pinv_reg.hpp"
 
 namespace uvms::icat {
@@ -248,8 +249,10 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
     w.r.resize(c.m);
     if (c.jIsIdentity)
       w.r = c.xc - w.rho;  // J = I: the same values without the product
-    else
-      w.r.noalias() = c.xc - c.Jc * w.rho;
+    else {
+      detail::gemm(c.Jc, w.rho, w.r);
+      w.r = c.xc - w.r;
+    }
     detail::computeLevelDelta(w.Q, qId, fac, reg, model.w(), c, w.r, needQ, w.delta);
     if (sat.enabled) {
       const double s = saturationFactor(w.delta.data(), w.hi.data(), w.lo.data(), N);
@@ -280,7 +283,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
         }
       }
       // Q <- Q - (Q X2) G.
-      w.Q.noalias() -= c.QX2 * c.Gc;
+      detail::gemm(c.QX2, c.Gc, w.Q, detail::Accumulate::Subtract);
       qIsIdentity = false;
     }
     data.rhoAfterLevel.col(k) = w.rho;

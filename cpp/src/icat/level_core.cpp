@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "detail.hpp"
+#include "small_gemm.hpp"
 
 namespace uvms::icat::detail {
 
@@ -42,8 +43,7 @@ void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
   if (qIsIdentity) {
     c.Gc = c.Jc;
   } else {
-    c.Gc.resize(c.m, Q.rows());
-    c.Gc.noalias() = c.Jc * Q;
+    gemm(c.Jc, Q, c.Gc);
   }
   c.F = c.sa.asDiagonal() * c.Gc;
 }
@@ -54,15 +54,13 @@ void formX2(Eigen::Index N, const Regularisation& reg, LevelCore& c) noexcept {
   const Eigen::Index m = c.m;
   c.X2.resize(N, m);
   if (m < N) {
-    c.S.resize(m, m);
-    c.S.noalias() = c.F * c.F.transpose();
+    gemmNT(c.F, c.F, c.S);
     c.rhs = c.a32.asDiagonal().toDenseMatrix();
     c.Z.resize(m, m);
     c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.Z);
-    c.X2.noalias() = c.F.transpose() * c.Z;
+    gemmTN(c.F, c.Z, c.X2, c.Ft);
   } else {
-    c.S.resize(N, N);
-    c.S.noalias() = c.F.transpose() * c.F;
+    gemmTN(c.F, c.F, c.S, c.Ft);
     c.rhs.resize(N, m);
     c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
     c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.X2);
@@ -76,8 +74,7 @@ void formX2(Eigen::Index N, const Regularisation& reg, LevelCore& c) noexcept {
 void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) noexcept {
   const int r = f.r;
   const Eigen::Index p = c.m + r;
-  c.UtU.resize(r, r);
-  c.UtU.noalias() = f.U.leftCols(r).transpose() * f.U.leftCols(r);
+  gemmTN(f.U.leftCols(r), f.U.leftCols(r), c.UtU, c.Ft);
   c.lltR.compute(c.UtU);
   c.RVt.resize(r, N);
   if (c.lltR.info() == Eigen::Success) {
@@ -90,8 +87,7 @@ void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) 
   c.Y.resize(p, N);
   c.Y.topRows(c.m) = c.F;
   c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
-  c.S.resize(p, p);
-  c.S.noalias() = c.Y * c.Y.transpose();
+  gemmNT(c.Y, c.Y, c.S);
 }
 
 // N x N form: S = B + w (I - Q)^T (I - Q).
@@ -99,10 +95,9 @@ void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
   const Eigen::Index N = Q.rows();
   c.E = -Q;
   c.E.diagonal().array() += 1.0;
-  c.FtF.resize(N, N);
-  c.FtF.noalias() = c.F.transpose() * c.F;
-  c.S = c.FtF;
-  c.S.noalias() += w * (c.E.transpose() * c.E);
+  gemmTN(c.F, c.F, c.FtF, c.Ft);
+  gemmTN(c.E, c.E, c.S, c.Ft);  // E^T E
+  c.S = c.FtF + w * c.S;
 }
 
 bool useFactors(const Factors* f, Eigen::Index m, Eigen::Index N) noexcept {
@@ -114,8 +109,7 @@ void formQX2(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
   if (qIsIdentity) {
     c.QX2 = c.X2;
   } else {
-    c.QX2.resize(Q.rows(), c.m);
-    c.QX2.noalias() = Q * c.X2;
+    gemm(Q, c.X2, c.QX2);
   }
 }
 
@@ -179,49 +173,42 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
     c.v2.head(m) = c.tmpm;
     c.v3.resize(p);
     c.psd.apply(c.S, lam, eta, c.v2, c.v3);
-    c.v1.noalias() = c.Y.transpose() * c.v3;
+    gemvT(c.Y, c.v3, c.v1);
   } else {
     formDenseControlNormal(Q, w, c);
-    c.v2.resize(N);
-    c.v2.noalias() = c.F.transpose() * c.tmpm;
+    gemvT(c.F, c.tmpm, c.v2);
     c.psd.apply(c.S, lam, eta, c.v2, c.v1);
   }
 
   if (needQUpdate || x1IsX2) {
     // X2 as a matrix (needed for Q <- Q - Q X2 G), then t1 = X2 r if X1 = X2.
     formX2(N, reg, c);
-    if (x1IsX2) c.v1.noalias() = c.X2 * r;
+    if (x1IsX2) gemm(c.X2, r, c.v1);
     // wv = W r = G t1; delta = Q X2 wv.
-    c.v2.resize(m);
-    c.v2.noalias() = c.Gc * c.v1;
+    gemm(c.Gc, c.v1, c.v2);
     formQX2(Q, qIsIdentity, c);
-    delta.noalias() = c.QX2 * c.v2;
+    gemm(c.QX2, c.v2, delta);
     return;
   }
   // No Q update (damping level): delta = Q X2 (G t1) with X2 applied to a vector only:
   // X2 v = pinv_reg(F^T F) F^T A^(3/2) v.
-  c.v2.resize(m);
-  c.v2.noalias() = c.Gc * c.v1;
+  gemm(c.Gc, c.v1, c.v2);
   c.tmpm = c.a32.cwiseProduct(c.v2);
   c.v3.resize(N);
   if (m < N) {
-    c.S.resize(m, m);
-    c.S.noalias() = c.F * c.F.transpose();
+    gemmNT(c.F, c.F, c.S);
     c.v2.resize(m);
     c.psd.apply(c.S, lam, eta, c.tmpm, c.v2);
-    c.v3.noalias() = c.F.transpose() * c.v2;
+    gemvT(c.F, c.v2, c.v3);
   } else {
-    if (dense) {
+    if (dense)
       c.S = c.FtF;  // the F^T F formed for X1 above, the same product
-    } else {
-      c.S.resize(N, N);
-      c.S.noalias() = c.F.transpose() * c.F;
-    }
-    c.v2.resize(N);
-    c.v2.noalias() = c.F.transpose() * c.tmpm;
+    else
+      gemmTN(c.F, c.F, c.S, c.Ft);
+    gemvT(c.F, c.tmpm, c.v2);
     c.psd.apply(c.S, lam, eta, c.v2, c.v3);
   }
-  delta.noalias() = Q * c.v3;
+  gemm(Q, c.v3, delta);
 }
 
 }  // namespace uvms::icat::detail

@@ -124,6 +124,35 @@ void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose
   }
 }
 
+void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log, SMat& V) noexcept {
+  const int n = static_cast<int>(A.rows());
+  V.setIdentity(n, n);
+  // H = H_0 ... H_{n-2} applied to I: H_{n-2} first. H_i touches rows i+1.. only, and columns <= i of
+  // the partial product are still unit vectors there, so each H_i updates columns i+1.. only.
+  for (int i = n - 2; i >= 0; --i) {
+    const double tau = hcoeffs(i);
+    if (tau == 0.0) continue;
+    for (int col = i + 1; col < n; ++col) {
+      double dot = V(i + 1, col);
+      for (int j = i + 2; j < n; ++j) dot += A(j, i) * V(j, col);
+      dot *= tau;
+      V(i + 1, col) -= dot;
+      for (int j = i + 2; j < n; ++j) V(j, col) -= dot * A(j, i);
+    }
+  }
+  for (int t = 0; t < log.count; ++t) {
+    const int k = log.k[t];
+    const double c = log.c[t], s = log.s[t];
+    double* x = &V(0, k);
+    double* y = &V(0, k + 1);
+    for (int i = 0; i < n; ++i) {
+      const double xi = x[i], yi = y[i];
+      x[i] = c * xi - s * yi;
+      y[i] = s * xi + c * yi;
+    }
+  }
+}
+
 bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept {
   // Deflation and block search of Eigen's computeFromTridiagonal_impl.
   constexpr int kMaxIterations = 30;  // SelfAdjointEigenSolver::m_maxIterations

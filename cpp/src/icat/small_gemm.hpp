@@ -1,0 +1,67 @@
+// Matrix products of the solver's small operands (every dimension <= kMaxDim), without Eigen's general
+// GEMM machinery. Not a public header.
+//
+// Why: at these sizes (m x 13 x 13 and the like) Eigen's GEMM spends a third of its time packing
+// operands into panels and in per-call blocking logic; the kernel below needs neither. The row count
+// of the result is a compile-time constant of the kernel (dispatched over 1..kMaxDim), so a result
+// column lives in registers while the inner dimension runs. Each entry is summed in the order of the
+// inner index from 0, as Eigen's kernel sums it (no reassociation): see the bit-comparison test.
+#pragma once
+#include <Eigen/Core>
+
+namespace uvms::icat::detail {
+
+enum class Accumulate { Set, Add, Subtract };  // C = A B, C += A B, C -= A B
+
+// The kernel: C (m x n, leading dimension ldc) op= A B, where A is m x k stored column-major with
+// leading dimension m, and entry (p, j) of B is B[p * bInner + j * bOuter] (so B or B^T alike).
+void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Index bInner,
+               Eigen::Index bOuter, double* C, Eigen::Index ldc, Accumulate op) noexcept;
+
+// C op= A B. A: column-major with contiguous columns of length rows (a whole matrix, or leftCols()).
+template <typename DA, typename DB, typename DC>
+void gemm(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
+  static_assert(!DA::IsRowMajor && !DB::IsRowMajor && !DC::IsRowMajor, "column-major operands");
+  eigen_assert(A.outerStride() == A.rows() || A.cols() <= 1);
+  eigen_assert(A.cols() == B.rows());
+  if (op == Accumulate::Set) C.resize(A.rows(), B.cols());
+  smallGemm(static_cast<int>(A.rows()), static_cast<int>(B.cols()), static_cast<int>(A.cols()), A.data(),
+            B.data(), B.innerStride(), B.outerStride(), C.data(), C.outerStride(), op);
+}
+
+// C op= A B^T.
+template <typename DA, typename DB, typename DC>
+void gemmNT(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
+  static_assert(!DA::IsRowMajor && !DB::IsRowMajor && !DC::IsRowMajor, "column-major operands");
+  eigen_assert(A.outerStride() == A.rows() || A.cols() <= 1);
+  eigen_assert(A.cols() == B.cols());
+  if (op == Accumulate::Set) C.resize(A.rows(), B.rows());
+  smallGemm(static_cast<int>(A.rows()), static_cast<int>(B.rows()), static_cast<int>(A.cols()), A.data(),
+            B.data(), B.outerStride(), B.innerStride(), C.data(), C.outerStride(), op);
+}
+
+// C op= A^T B, through a transposed copy of A in `work` (the kernel wants contiguous columns of the
+// left operand; the copy costs rows x cols, the product rows x cols x B.cols()).
+template <typename DA, typename DB, typename DC, typename Work>
+void gemmTN(const DA& A, const DB& B, DC& C, Work& work, Accumulate op = Accumulate::Set) noexcept {
+  work = A.transpose();
+  gemm(work, B, C, op);
+}
+
+// y = A^T x for a vector x: dot products of A's contiguous columns with x, summed in index order.
+template <typename DA, typename DX, typename DY>
+void gemvT(const DA& A, const DX& x, DY& y) noexcept {
+  static_assert(!DA::IsRowMajor, "column-major operand");
+  eigen_assert(A.rows() == x.size());
+  const Eigen::Index rows = A.rows();
+  y.resize(A.cols());
+  const double* xp = x.data();
+  for (Eigen::Index j = 0; j < A.cols(); ++j) {
+    const double* a = A.data() + j * A.outerStride();
+    double acc = 0.0;
+    for (Eigen::Index i = 0; i < rows; ++i) acc += a[i] * xp[i];
+    y(j) = acc;
+  }
+}
+
+}  // namespace uvms::icat::detail
