@@ -1,23 +1,18 @@
-// Internal building blocks of the fast iCAT solver. Not a public header.
-//
-// All workspace uses Eigen matrices with a compile-time *maximum* size (kMaxDim), so that Eigen's
-// decompositions (LLT, SelfAdjointEigenSolver, HouseholderQR) and their internal temporaries never
-// touch the heap, whatever the run-time sizes are.
+// Internal building blocks of the fast iCAT solver. Not a public header. Workspace types (fixed
+// maximum sizes, never on the heap) in detail_types.hpp.
 #pragma once
-#include <Eigen/Cholesky>
+#include <Eigen/Cholesky>  // the factored form's fallback: HouseholderQR
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 
+#include "cholesky.hpp"
+#include "detail_types.hpp"
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/icat/pinv_reg.hpp"
 
 namespace uvms::icat::detail {
-
-constexpr int kMaxDim = 32;  // maximum dof and maximum rows of one level
-using SMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxDim, kMaxDim>;
-using SVec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxDim, 1>;
 // Y of the factored form has up to (rows + r) < dof rows; the N x N form never exceeds dof.
 
 // Givens rotations of the implicit symmetric tridiagonal QR, in the order they were made. Their product
@@ -57,7 +52,7 @@ void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log
 // tridiagonalisation, G: the QR rotations) is applied to a one-column rhs factor by factor and never
 // formed.
 struct PsdSolver {
-  Eigen::LLT<SMat> llt;
+  Cholesky chol;
   Eigen::SelfAdjointEigenSolver<SMat> eig;  // fallback: no QR convergence or the rotation log overflowed
   SVec hcoeffs;
   SVec work;
@@ -93,7 +88,7 @@ struct LevelCore {
   SMat Wc;   // m' x m'
   SMat QX2;  // N x m'
   SMat Kc;   // N x m'
-  SMat E;    // N x N
+  SMat E;    // N x N (I - Q)^T (I - Q)
   SMat Y;    // (m'+r) x N
   SMat RVt;  // r x N
   SVec tmpm;
@@ -106,7 +101,7 @@ struct LevelCore {
   bool jIsIdentity = false;  // J = I with A = I (the final damping level): G = Q, F = G exactly
   PsdSolver psd;
   Eigen::HouseholderQR<SMat> qr;
-  Eigen::LLT<SMat> lltR;
+  Cholesky cholR;
   SMat UtU;
 };
 
@@ -146,15 +141,11 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
     out = regInverse(s0, lambda, eta) * rhs;
     return;
   }
-  shifted = Sm;
-  shifted.diagonal().array() -= eta;
-  llt.compute(shifted);
-  if (llt.info() == Eigen::Success) {
+  if (chol.compute(Sm, eta)) {
     ++choleskyCount;
-    llt.compute(Sm);
-    if (llt.info() == Eigen::Success) {
+    if (chol.compute(Sm)) {
       out = rhs;
-      llt.solveInPlace(out);
+      chol.solveInPlace(out);
       return;
     }
   }

@@ -75,10 +75,12 @@ void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) 
   const int r = f.r;
   const Eigen::Index p = c.m + r;
   gemmTN(f.U.leftCols(r), f.U.leftCols(r), c.UtU, c.Ft);
-  c.lltR.compute(c.UtU);
   c.RVt.resize(r, N);
-  if (c.lltR.info() == Eigen::Success) {
-    c.RVt.noalias() = c.lltR.matrixU() * f.V.leftCols(r).transpose();
+  if (c.cholR.compute(c.UtU)) {
+    // R = L^T (upper; the strictly lower part set to zero), R V^T by the small-product kernel.
+    c.Ft = c.cholR.L.transpose();
+    c.Ft.triangularView<Eigen::StrictlyLower>().setZero();
+    gemmNT(c.Ft, f.V.leftCols(r), c.RVt);
   } else {
     c.qr.compute(f.U.leftCols(r));
     c.RVt.noalias() =
@@ -92,12 +94,19 @@ void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) 
 
 // N x N form: S = B + w (I - Q)^T (I - Q).
 void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
-  const Eigen::Index N = Q.rows();
-  c.E = -Q;
-  c.E.diagonal().array() += 1.0;
   gemmTN(c.F, c.F, c.FtF, c.Ft);
-  gemmTN(c.E, c.E, c.S, c.Ft);  // E^T E
-  c.S = c.FtF + w * c.S;
+  if (c.jIsIdentity) {
+    // Damping level, F = Q: (I - Q)^T (I - Q) = I - Q - Q^T + Q^T Q with Q^T Q = F^T F just formed (one
+    // N^3 product instead of two). No harmful cancellation: S also holds Q^T Q, and
+    // |Q x|^2 + |x - Q x|^2 >= |x|^2 / 2, so the rounding is relative to S's own size.
+    c.E = c.FtF - Q - Q.transpose();
+    c.E.diagonal().array() += 1.0;
+  } else {
+    c.S = -Q;
+    c.S.diagonal().array() += 1.0;
+    gemmTN(c.S, c.S, c.E, c.Ft);  // E^T E
+  }
+  c.S = c.FtF + w * c.E;
 }
 
 bool useFactors(const Factors* f, Eigen::Index m, Eigen::Index N) noexcept {

@@ -2,9 +2,10 @@
 // with the rotations logged.
 //
 // qrStep follows Eigen's internal tridiagonal_qr_step (Eigen/src/Eigenvalues/SelfAdjointEigenSolver.h,
-// Copyright (C) 2008-2010 Gael Guennebaud, 2010 Jitse Niesen), so that the eigenvalues are bit-for-bit
-// those of Eigen's solver. Eigen is MPL-2.0; this file, containing that adapted code, is therefore
-// covered by the Mozilla Public License 2.0 (https://mozilla.org/MPL/2.0/).
+// Copyright (C) 2008-2010 Gael Guennebaud, 2010 Jitse Niesen): the same shifts, sweeps and deflation,
+// with the Givens coefficients and the shift's square root in closed form. Eigen is MPL-2.0; this file,
+// containing that adapted code, is therefore covered by the Mozilla Public License 2.0
+// (https://mozilla.org/MPL/2.0/).
 #include <cmath>
 #include <limits>
 
@@ -15,7 +16,7 @@ namespace uvms::icat::detail {
 namespace {
 
 // One Francis step with Wilkinson shift on the unreduced block [start, end] (Eigen's
-// tridiagonal_qr_step, line by line), recording each rotation instead of applying it to a d x d matrix.
+// tridiagonal_qr_step), recording each rotation instead of applying it to a d x d matrix.
 bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noexcept {
   const double td = (diag[end - 1] - diag[end]) * 0.5;
   const double e = sub[end - 1];
@@ -24,7 +25,11 @@ bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noe
     mu -= std::abs(e);
   } else if (e != 0.0) {
     const double e2 = e * e;
-    const double h = std::hypot(td, e);
+    // The shift only steers convergence (every rotation stays exactly orthogonal whatever mu is), so
+    // sqrt(td^2 + e^2) serves as well as a correctly rounded hypot at a fraction of the cost; the
+    // matrix is scaled to [-1, 1], nothing overflows, and an underflowed sum falls back to hypot.
+    const double hh = td * td + e2;
+    const double h = hh > 1e-280 ? std::sqrt(hh) : std::hypot(td, e);
     if (e2 == 0.0)
       mu -= e / ((td + (td > 0.0 ? h : -h)) / e);
     else
@@ -34,9 +39,21 @@ bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noe
   double z = sub[start];
   for (int k = start; k < end && z != 0.0; ++k) {
     if (log.count == RotationLog::kCapacity) return false;
-    Eigen::JacobiRotation<double> rot;
-    rot.makeGivens(x, z);
-    const double c = rot.c(), s = rot.s();
+    // Givens rotation with [c -s; s c]^T [x; z] = [r; 0]: Eigen's makeGivens gives c = x / r,
+    // s = -z / r in every branch; in that closed form the dependency chain through the sweep has one
+    // division less. Tiny operands (x^2 + z^2 underflowing) take Eigen's scaled form.
+    double c, s;
+    const double rr = x * x + z * z;
+    if (rr > 1e-280) {
+      const double inv = 1.0 / std::sqrt(rr);
+      c = x * inv;
+      s = -z * inv;
+    } else {
+      Eigen::JacobiRotation<double> rot;
+      rot.makeGivens(x, z);
+      c = rot.c();
+      s = rot.s();
+    }
     const double sdk = s * diag[k] + c * sub[k];
     const double dkp1 = s * sub[k] + c * diag[k + 1];
     diag[k] = c * (c * diag[k] - s * sub[k]) - s * (c * sub[k] - s * diag[k + 1]);
@@ -64,6 +81,8 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
   sub.resize(n - 1);
   hcoeffs.resize(n - 1);
   double h[kMaxDim];
+  // Both triangles are kept (the updates below run over whole columns): start from the lower one.
+  A.triangularView<Eigen::StrictlyUpper>() = A.transpose();
   for (int i = 0; i < n - 1; ++i) {
     // Reflector of x = A(i+1:n, i) (Eigen's makeHouseholderInPlace): v = [1; x(1:) / (x0 - beta)].
     const int r0 = i + 1;
@@ -81,26 +100,30 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
       tau = (beta - c0) / beta;
     }
     A(r0, i) = 1.0;
-    // h = tau A22 v (A22 from its lower triangle), h -= (tau / 2)(h.v) v, A22 -= v h^T + h v^T.
-    for (int j = r0; j < n; ++j) h[j] = 0.0;
-    for (int c = r0; c < n; ++c) {
-      const double vc = A(c, i);
-      double acc = A(c, c) * vc;
-      for (int rr = c + 1; rr < n; ++rr) {
-        acc += A(rr, c) * A(rr, i);
-        h[rr] += A(rr, c) * vc;
-      }
-      h[c] += acc;
+    // h = tau A22 v, h -= (tau / 2)(h.v) v, A22 -= v h^T + h v^T on the whole square block: column by
+    // column these are contiguous axpy loops the compiler vectorises (the lower-triangle-only form needs
+    // a dot product per column, which it cannot).
+    const int len = n - r0;
+    const double* __restrict v = &A(r0, i);
+    double* __restrict hp = h + r0;
+    for (int j = 0; j < len; ++j) hp[j] = 0.0;
+    for (int c = 0; c < len; ++c) {
+      const double* __restrict a = &A(r0, r0 + c);
+      const double vc = v[c];
+      for (int j = 0; j < len; ++j) hp[j] += a[j] * vc;
     }
     double hv = 0.0;
-    for (int j = r0; j < n; ++j) {
-      h[j] *= tau;
-      hv += h[j] * A(j, i);
+    for (int j = 0; j < len; ++j) {
+      hp[j] *= tau;
+      hv += hp[j] * v[j];
     }
     const double k = -0.5 * tau * hv;
-    for (int j = r0; j < n; ++j) h[j] += k * A(j, i);
-    for (int c = r0; c < n; ++c)
-      for (int rr = c; rr < n; ++rr) A(rr, c) -= A(rr, i) * h[c] + h[rr] * A(c, i);
+    for (int j = 0; j < len; ++j) hp[j] += k * v[j];
+    for (int c = 0; c < len; ++c) {
+      double* __restrict a = &A(r0, r0 + c);
+      const double hc = hp[c], vc = v[c];
+      for (int j = 0; j < len; ++j) a[j] -= v[j] * hc + hp[j] * vc;
+    }
     A(r0, i) = beta;
     hcoeffs(i) = tau;
   }

@@ -4,7 +4,7 @@
 #include <array>
 #include <utility>
 
-#include "detail.hpp"
+#include "detail_types.hpp"
 
 namespace uvms::icat::detail {
 
