@@ -29,9 +29,10 @@ struct RotationLog {
 
 // Eigenvalues of the symmetric tridiagonal matrix (diag, sub) of size n by Eigen's implicit QR with
 // Wilkinson shift (the same iteration as SelfAdjointEigenSolver), logging the rotations. On return
-// diag holds the eigenvalues, unsorted, eigenvalue i belonging to eigenvector column i. Returns false
-// on no convergence (Eigen's 30 n iteration limit) or when the log would overflow.
-bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept;
+// diag holds the eigenvalues, unsorted, eigenvalue i belonging to eigenvector column i. If x is given
+// (n entries), x <- G^T x on the way (G the product of the rotations). Returns false on no convergence
+// (Eigen's 30 n iteration limit) or when the log would overflow; x is then partly rotated.
+bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double* x = nullptr) noexcept;
 
 // Householder tridiagonalisation of the symmetric A (n x n, lower triangle read) in place, the same
 // reflectors as Eigen's tridiagonalization_inplace but as plain loops (at n <= 32 Eigen's generic SYMV
@@ -97,8 +98,10 @@ struct LevelCore {
   SMat Ft;   // F^T (or U^T, E^T) for the products with a transposed left operand
   SMat FtF;  // F^T F of the dense control-regularised form, kept for the damping level's X2
   int idx[kMaxDim];
-  int m = 0;                 // active rows
-  bool jIsIdentity = false;  // J = I with A = I (the final damping level): G = Q, F = G exactly
+  int m = 0;                  // active rows
+  bool jIsIdentity = false;   // J = I with A = I (the final damping level): G = Q, F = G exactly
+  bool jIsSelection = false;  // every gathered row of J a unit row: G = rows sel of Q, J rho = rho(sel)
+  int sel[kMaxDim];
   PsdSolver psd;
   Eigen::HouseholderQR<SMat> qr;
   Cholesky cholR;
@@ -158,19 +161,16 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
   if (scale == 0.0) scale = 1.0;
   shifted = Sm / scale;
   tridiagonalize(shifted, diag, sub, hcoeffs);
-  if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot)) {
-    if (rhs.cols() == 1) {
-      // One column, where the saving is largest: V is never formed (O(d^2) per rotation sweep instead of
-      // O(d^3)): work = G^T H^T rhs, scaled by f(eigenvalue), then out = H G work.
-      work = rhs;
-      applyReflectors(shifted, hcoeffs, work, true);
-      for (int t = 0; t < rot.count; ++t) {
-        const int i = rot.k[t];
-        const double c = rot.c[t], s = rot.s[t];
-        const double x = work(i, 0), y = work(i + 1, 0);
-        work(i, 0) = c * x - s * y;
-        work(i + 1, 0) = s * x + c * y;
-      }
+  // One column, where the saving is largest: V is never formed (O(d^2) per rotation sweep instead of
+  // O(d^3)): work = G^T H^T rhs (G^T applied by the QR as it goes), scaled by f(eigenvalue), then
+  // out = H G work.
+  const bool vector = rhs.cols() == 1;
+  if (vector) {
+    work = rhs;
+    applyReflectors(shifted, hcoeffs, work, true);
+  }
+  if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot, vector ? work.data() : nullptr)) {
+    if (vector) {
       for (Eigen::Index i = 0; i < d; ++i) work(i, 0) *= regInverse(diag(i) * scale, lambda, eta);
       for (int t = rot.count - 1; t >= 0; --t) {
         const int i = rot.k[t];

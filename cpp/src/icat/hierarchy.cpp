@@ -247,9 +247,11 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
   auto applyIncrement = [&](const Regularisation& reg, const detail::Factors* fac, bool qId,
                             bool needQ) noexcept {
     w.r.resize(c.m);
-    if (c.jIsIdentity)
+    if (c.jIsIdentity) {
       w.r = c.xc - w.rho;  // J = I: the same values without the product
-    else {
+    } else if (c.jIsSelection) {
+      for (int j = 0; j < c.m; ++j) w.r(j) = c.xc(j) - w.rho(c.sel[j]);  // unit rows: likewise
+    } else {
       detail::gemm(c.Jc, w.rho, w.r);
       w.r = c.xc - w.r;
     }

@@ -6,6 +6,23 @@
 
 namespace uvms::icat::detail {
 
+namespace {
+
+// Whether row is a unit row (one entry exactly 1, all others exactly 0), and which column.
+template <typename Row>
+bool selectionColumn(const Row& row, int& col) noexcept {
+  col = -1;
+  for (Eigen::Index i = 0; i < row.size(); ++i) {
+    const double x = row(i);
+    if (x == 0.0) continue;
+    if (x != 1.0 || col >= 0) return false;
+    col = static_cast<int>(i);
+  }
+  return col >= 0;
+}
+
+}  // namespace
+
 void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double* xref,
                   LevelCore& c) noexcept {
   const Eigen::Index m = J.rows();
@@ -19,6 +36,7 @@ void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double
   c.xc.resize(k);
   c.sa.resize(k);
   c.a32.resize(k);
+  c.jIsSelection = k > 0;
   for (int j = 0; j < k; ++j) {
     const int i = c.idx[j];
     c.Jc.row(j) = J.row(i);
@@ -27,13 +45,15 @@ void gatherActive(ConstMatrixRef J, ConstVectorRef a, double scale, const double
     c.xc(j) = xref ? xref[i] : 0.0;
     c.sa(j) = std::sqrt(ai);
     c.a32(j) = ai * c.sa(j);
+    if (c.jIsSelection) c.jIsSelection = selectionColumn(J.row(i), c.sel[j]);
   }
 }
 
 namespace {
 
 // G = J Q and F = sqrt(A) G of the gathered rows. For J = I, A = I (damping level) G = Q and F = G
-// without the products: I Q and 1 * G are exactly Q and G in floating point.
+// without the products: I Q and 1 * G are exactly Q and G in floating point; likewise unit rows of J
+// (joint limits, vehicle motion minimality) select rows of Q.
 void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
   if (c.jIsIdentity) {
     c.Gc = Q;
@@ -42,6 +62,9 @@ void formGF(const SMat& Q, bool qIsIdentity, LevelCore& c) noexcept {
   }
   if (qIsIdentity) {
     c.Gc = c.Jc;
+  } else if (c.jIsSelection) {
+    c.Gc.resize(c.m, Q.cols());
+    for (int j = 0; j < c.m; ++j) c.Gc.row(j) = Q.row(c.sel[j]);
   } else {
     gemm(c.Jc, Q, c.Gc);
   }

@@ -17,7 +17,7 @@ namespace {
 
 // One Francis step with Wilkinson shift on the unreduced block [start, end] (Eigen's
 // tridiagonal_qr_step), recording each rotation instead of applying it to a d x d matrix.
-bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noexcept {
+bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log, double* vec) noexcept {
   const double td = (diag[end - 1] - diag[end]) * 0.5;
   const double e = sub[end - 1];
   double mu = diag[end];
@@ -64,6 +64,12 @@ bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log) noe
     if (k < end - 1) {
       z = -s * sub[k + 1];
       sub[k + 1] = c * sub[k + 1];
+    }
+    if (vec) {
+      // Applied as made: independent of the sweep's own dependency chain, so it overlaps with it.
+      const double vk = vec[k], vk1 = vec[k + 1];
+      vec[k] = c * vk - s * vk1;
+      vec[k + 1] = s * vk + c * vk1;
     }
     log.k[log.count] = k;
     log.c[log.count] = c;
@@ -176,7 +182,7 @@ void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log
   }
 }
 
-bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexcept {
+bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double* x) noexcept {
   // Deflation and block search of Eigen's computeFromTridiagonal_impl.
   constexpr int kMaxIterations = 30;  // SelfAdjointEigenSolver::m_maxIterations
   const double considerAsZero = std::numeric_limits<double>::min();
@@ -199,7 +205,7 @@ bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log) noexce
     if (++iter > kMaxIterations * n) return false;
     start = end - 1;
     while (start > 0 && sub[start - 1] != 0.0) --start;
-    if (!qrStep(diag, sub, start, end, log)) return false;
+    if (!qrStep(diag, sub, start, end, log, x)) return false;
   }
   return true;
 }

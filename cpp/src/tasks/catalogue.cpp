@@ -145,17 +145,26 @@ template <int M>
 bool manipulabilityGradient(const Matrix& bJe, double& mu, Vector& grad, Matrix& Y) noexcept {
   const int n = static_cast<int>(bJe.cols());
   const auto Jm = bJe.template topRows<M>();
-  const Eigen::Matrix<double, M, M> JJt = Jm * Jm.transpose();
-  const double det = JJt.determinant();
-  mu = det > 0.0 ? std::sqrt(det) : 0.0;
-  Eigen::LLT<Eigen::Matrix<double, M, M>> llt(JJt);
-  if (llt.info() != Eigen::Success || !(mu > 1e-300)) {
+  using MatM = Eigen::Matrix<double, M, M>;
+  const MatM JJt = Jm * Jm.transpose();
+  Eigen::LLT<MatM> llt(JJt);
+  if (llt.info() != Eigen::Success) {
+    const double det = JJt.determinant();  // singular: whatever rounding leaves of det(Je Je^T)
+    mu = det > 0.0 ? std::sqrt(det) : 0.0;
     grad.setZero();
     return false;
   }
+  // det(Je Je^T) = prod L_ii^2 for Je Je^T = L L^T, so mu = prod L_ii (no second factorisation).
+  mu = llt.matrixLLT().diagonal().prod();
+  if (!(mu > 1e-300)) {
+    grad.setZero();
+    return false;
+  }
+  // Y = (Je Je^T)^-1 Je through the fixed-size M x M inverse (Eigen's triangular solve on an M x n
+  // block with run-time n is the generic blocked one, several times the cost).
+  const MatM inv = llt.solve(MatM::Identity());
   auto Ym = Y.template topRows<M>();
-  Ym = Jm;
-  llt.solveInPlace(Ym);
+  Ym.noalias() = inv * Jm;
   for (int k = 0; k < n; ++k) {
     const Vector3 zk = bJe.block<3, 1>(3, k);
     const Vector3 vk = bJe.block<3, 1>(0, k);
