@@ -40,6 +40,10 @@ find_program(LCM_GEN lcm-gen REQUIRED)
 if(UVMS_NATIVE_ARCH)
   add_compile_options(-march=native)
 endif()
+# Nothing in uvms reads errno after a math call; without it sqrt is one instruction instead of an
+# instruction plus a guarded library call (in the solver's QR sweeps and Cholesky pivots). Results are
+# unchanged: only errno would differ.
+add_compile_options(-fno-math-errno)
 
 # Warnings apply to our own targets only (see uvms_warnings), never to third-party headers.
 add_library(uvms_warnings INTERFACE)

@@ -9,6 +9,7 @@
 
 #include "cholesky.hpp"
 #include "detail_types.hpp"
+#include "small_gemm.hpp"
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/icat/pinv_reg.hpp"
 
@@ -67,8 +68,11 @@ struct PsdSolver {
   int choleskyCount = 0;
   int eigenCount = 0;
 
+  // aboveEta: the caller has proved every eigenvalue of S exceeds eta, so the test factorisation of
+  // S - eta I is skipped (the result is the same S^-1 rhs).
   template <typename Rhs, typename Out>
-  void apply(const SMat& S, double lambda, double eta, const Rhs& rhs, Out& out) noexcept;
+  void apply(const SMat& S, double lambda, double eta, const Rhs& rhs, Out& out,
+             bool aboveEta = false) noexcept;
 };
 
 // Workspace and algorithm of one level, on the compacted active rows.
@@ -132,7 +136,8 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
                        double w, LevelCore& c, const SVec& r, bool needQUpdate, SVec& delta) noexcept;
 
 template <typename Rhs, typename Out>
-void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs, Out& out) noexcept {
+void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs, Out& out,
+                      bool aboveEta) noexcept {
   const Eigen::Index d = Sm.rows();
   if (d == 1) {
     // 1 x 1: the eigenvalue is the entry itself (exactly the formula, no factorisation).
@@ -144,7 +149,7 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
     out = regInverse(s0, lambda, eta) * rhs;
     return;
   }
-  if (chol.compute(Sm, eta)) {
+  if (aboveEta || chol.compute(Sm, eta)) {
     ++choleskyCount;
     if (chol.compute(Sm)) {
       out = rhs;
@@ -189,10 +194,9 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
     formEigenvectors(shifted, hcoeffs, rot, V);
     f.resize(d);
     for (Eigen::Index i = 0; i < d; ++i) f(i) = regInverse(diag(i) * scale, lambda, eta);
-    tmp.resize(d, rhs.cols());
-    tmp.noalias() = V.transpose() * rhs;
+    gemmTN(V, rhs, tmp, shifted);  // shifted (the reflectors) is no longer needed
     for (Eigen::Index i = 0; i < d; ++i) tmp.row(i) *= f(i);
-    out.noalias() = V * tmp;
+    gemm(V, tmp, out);
     return;
   }
   eig.compute(Sm, Eigen::ComputeEigenvectors);  // the QR did not converge or the log overflowed

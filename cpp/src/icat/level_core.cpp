@@ -1,4 +1,5 @@
 // The fast iCAT level (algorithm.md 2.3) with the exact shortcuts documented in detail.hpp.
+#include <algorithm>
 #include <cmath>
 
 #include "detail.hpp"
@@ -209,7 +210,10 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   } else {
     formDenseControlNormal(Q, w, c);
     gemvT(c.F, c.tmpm, c.v2);
-    c.psd.apply(c.S, lam, eta, c.v2, c.v1);
+    // Damping level (F = Q): x^T S x = |Q x|^2 + w |x - Q x|^2 >= min(1, w) |x|^2 / 2, so S^-1 is the
+    // formula whenever that bound exceeds eta.
+    const bool aboveEta = c.jIsIdentity && 0.5 * std::min(1.0, w) > eta;
+    c.psd.apply(c.S, lam, eta, c.v2, c.v1, aboveEta);
   }
 
   if (needQUpdate || x1IsX2) {
