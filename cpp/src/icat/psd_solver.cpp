@@ -6,6 +6,7 @@
 // with the Givens coefficients and the shift's square root in closed form. Eigen is MPL-2.0; this file,
 // containing that adapted code, is therefore covered by the Mozilla Public License 2.0
 // (https://mozilla.org/MPL/2.0/).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -187,13 +188,21 @@ bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double
   constexpr int kMaxIterations = 30;  // SelfAdjointEigenSolver::m_maxIterations
   const double considerAsZero = std::numeric_limits<double>::min();
   const double precisionInv = 1.0 / std::numeric_limits<double>::epsilon();
+  // Plus an absolute test against the matrix norm: an off-diagonal below eps |T| perturbs the
+  // eigenvalues by no more than the rounding already in T (Weyl), the accuracy of the SVD reference too;
+  // resolving the numerically-zero eigenvalues of a rank-deficient S to their own relative precision
+  // (Eigen's criterion alone) costs QR sweeps that change nothing above that noise.
+  double tnorm = 0.0;
+  for (int i = 0; i < n; ++i) tnorm = std::max(tnorm, std::abs(diag[i]));
+  for (int i = 0; i + 1 < n; ++i) tnorm = std::max(tnorm, std::abs(sub[i]));
+  const double absoluteZero = std::numeric_limits<double>::epsilon() * tnorm;
   log.count = 0;
   int end = n - 1;
   int start = 0;
   int iter = 0;
   while (end > 0) {
     for (int i = start; i < end; ++i) {
-      if (std::abs(sub[i]) < considerAsZero) {
+      if (std::abs(sub[i]) < considerAsZero || std::abs(sub[i]) <= absoluteZero) {
         sub[i] = 0.0;
       } else {
         const double scaled = precisionInv * sub[i];
