@@ -78,13 +78,13 @@ void formX2(Eigen::Index N, const Regularisation& reg, LevelCore& c) noexcept {
   const Eigen::Index m = c.m;
   c.X2.resize(N, m);
   if (m < N) {
-    gemmNT(c.F, c.F, c.S);
+    gramNT(c.F, c.S);
     c.rhs = c.a32.asDiagonal().toDenseMatrix();
     c.Z.resize(m, m);
     c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.Z);
     gemmTN(c.F, c.Z, c.X2, c.Ft);
   } else {
-    gemmTN(c.F, c.F, c.S, c.Ft);
+    gramTN(c.F, c.S, c.Ft);
     c.rhs.resize(N, m);
     c.rhs.noalias() = c.F.transpose() * c.a32.asDiagonal();
     c.psd.apply(c.S, reg.lambda, reg.eta, c.rhs, c.X2);
@@ -98,7 +98,7 @@ void formX2(Eigen::Index N, const Regularisation& reg, LevelCore& c) noexcept {
 void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) noexcept {
   const int r = f.r;
   const Eigen::Index p = c.m + r;
-  gemmTN(f.U.leftCols(r), f.U.leftCols(r), c.UtU, c.Ft);
+  gramTN(f.U.leftCols(r), c.UtU, c.Ft);
   c.RVt.resize(r, N);
   if (c.cholR.compute(c.UtU)) {
     // R = L^T (upper; the strictly lower part set to zero), R V^T by the small-product kernel.
@@ -113,12 +113,12 @@ void formFactoredGram(const Factors& f, double w, Eigen::Index N, LevelCore& c) 
   c.Y.resize(p, N);
   c.Y.topRows(c.m) = c.F;
   c.Y.bottomRows(r) = std::sqrt(w) * c.RVt;
-  gemmNT(c.Y, c.Y, c.S);
+  gramNT(c.Y, c.S);
 }
 
 // N x N form: S = B + w (I - Q)^T (I - Q).
 void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
-  gemmTN(c.F, c.F, c.FtF, c.Ft);
+  gramTN(c.F, c.FtF, c.Ft);
   if (c.jIsIdentity) {
     // Damping level, F = Q: (I - Q)^T (I - Q) = I - Q - Q^T + Q^T Q with Q^T Q = F^T F just formed (one
     // N^3 product instead of two). No harmful cancellation: S also holds Q^T Q, and
@@ -128,7 +128,7 @@ void formDenseControlNormal(const SMat& Q, double w, LevelCore& c) noexcept {
   } else {
     c.S = -Q;
     c.S.diagonal().array() += 1.0;
-    gemmTN(c.S, c.S, c.E, c.Ft);  // E^T E
+    gramTN(c.S, c.E, c.Ft);  // E^T E
   }
   c.S = c.FtF + w * c.E;
 }
@@ -232,7 +232,7 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
   c.tmpm = c.a32.cwiseProduct(c.v2);
   c.v3.resize(N);
   if (m < N) {
-    gemmNT(c.F, c.F, c.S);
+    gramNT(c.F, c.S);
     c.v2.resize(m);
     c.psd.apply(c.S, lam, eta, c.tmpm, c.v2);
     gemvT(c.F, c.v2, c.v3);
@@ -240,7 +240,7 @@ void computeLevelDelta(const SMat& Q, bool qIsIdentity, const Factors* factors, 
     if (dense)
       c.S = c.FtF;  // the F^T F formed for X1 above, the same product
     else
-      gemmTN(c.F, c.F, c.S, c.Ft);
+      gramTN(c.F, c.S, c.Ft);
     gemvT(c.F, c.tmpm, c.v2);
     c.psd.apply(c.S, lam, eta, c.v2, c.v3);
   }

@@ -41,8 +41,8 @@ inline void store2(double* p, V2 v) noexcept {
 }
 
 template <int M, int NC>
-inline void columns(int k, const double* A, const double* B, Eigen::Index bi, Eigen::Index bo, double* C,
-                    Eigen::Index ldc, Accumulate op) noexcept {
+inline void columns(int k, const double* A, Eigen::Index lda, const double* B, Eigen::Index bi,
+                    Eigen::Index bo, double* C, Eigen::Index ldc, Accumulate op) noexcept {
   constexpr int P = M / 2;             // row pairs
   constexpr bool kOdd = (M % 2) != 0;  // last row on its own
   V2 acc[NC][P > 0 ? P : 1];
@@ -52,7 +52,7 @@ inline void columns(int k, const double* A, const double* B, Eigen::Index bi, Ei
     last[c] = 0.0;
   }
   for (int p = 0; p < k; ++p) {
-    const double* a = A + p * M;
+    const double* a = A + p * lda;
     double x[NC];
     V2 xv[NC];
     for (int c = 0; c < NC; ++c) {
@@ -76,16 +76,16 @@ inline void columns(int k, const double* A, const double* B, Eigen::Index bi, Ei
 
 // Two result columns per pass while their accumulators fit the 16 vector registers, else one.
 template <int M>
-void kernel(int n, int k, const double* A, const double* B, Eigen::Index bi, Eigen::Index bo, double* C,
-            Eigen::Index ldc, Accumulate op) noexcept {
+void kernel(int n, int k, const double* A, Eigen::Index lda, const double* B, Eigen::Index bi,
+            Eigen::Index bo, double* C, Eigen::Index ldc, Accumulate op) noexcept {
   constexpr int NC = M <= 11 ? 2 : 1;
   int j = 0;
-  for (; j + NC <= n; j += NC) columns<M, NC>(k, A, B + j * bo, bi, bo, C + j * ldc, ldc, op);
-  for (; j < n; ++j) columns<M, 1>(k, A, B + j * bo, bi, bo, C + j * ldc, ldc, op);
+  for (; j + NC <= n; j += NC) columns<M, NC>(k, A, lda, B + j * bo, bi, bo, C + j * ldc, ldc, op);
+  for (; j < n; ++j) columns<M, 1>(k, A, lda, B + j * bo, bi, bo, C + j * ldc, ldc, op);
 }
 
-using Kernel = void (*)(int, int, const double*, const double*, Eigen::Index, Eigen::Index, double*,
-                        Eigen::Index, Accumulate) noexcept;
+using Kernel = void (*)(int, int, const double*, Eigen::Index, const double*, Eigen::Index, Eigen::Index,
+                        double*, Eigen::Index, Accumulate) noexcept;
 
 template <std::size_t... I>
 constexpr std::array<Kernel, sizeof...(I)> makeTable(std::index_sequence<I...>) {
@@ -106,7 +106,25 @@ void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Ind
         for (int i = 0; i < m; ++i) C[i + j * ldc] = 0.0;
     return;
   }
-  kKernels[static_cast<std::size_t>(m - 1)](n, k, A, B, bInner, bOuter, C, ldc, op);
+  kKernels[static_cast<std::size_t>(m - 1)](n, k, A, m, B, bInner, bOuter, C, ldc, op);
+}
+
+void smallGram(int m, int k, const double* A, double* C, Eigen::Index ldc) noexcept {
+  if (m <= 0) return;
+  if (k <= 0) {
+    for (int j = 0; j < m; ++j)
+      for (int i = 0; i < m; ++i) C[i + j * ldc] = 0.0;
+    return;
+  }
+  // Columns j, j+1 of the lower triangle: rows j.. of A times rows j, j+1 of A, i.e. the kernel for
+  // m - j result rows on A shifted by j rows (leading dimension still m).
+  for (int j = 0; j < m; j += 2) {
+    const int n = j + 1 < m ? 2 : 1;
+    kKernels[static_cast<std::size_t>(m - j - 1)](n, k, A + j, m, A + j, m, 1, C + j + j * ldc, ldc,
+                                                  Accumulate::Set);
+  }
+  for (int j = 1; j < m; ++j)
+    for (int i = 0; i < j; ++i) C[i + j * ldc] = C[j + i * ldc];
 }
 
 }  // namespace uvms::icat::detail

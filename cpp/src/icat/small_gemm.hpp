@@ -18,6 +18,10 @@ enum class Accumulate { Set, Add, Subtract };  // C = A B, C += A B, C -= A B
 void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Index bInner,
                Eigen::Index bOuter, double* C, Eigen::Index ldc, Accumulate op) noexcept;
 
+// C = A A^T (m x m) for A m x k, column-major with leading dimension m: the lower triangle by the
+// kernel (half the products of a general C = A B^T), then mirrored, so C is exactly symmetric.
+void smallGram(int m, int k, const double* A, double* C, Eigen::Index ldc) noexcept;
+
 // C op= A B. A: column-major with contiguous columns of length rows (a whole matrix, or leftCols()).
 template <typename DA, typename DB, typename DC>
 void gemm(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
@@ -46,6 +50,22 @@ template <typename DA, typename DB, typename DC, typename Work>
 void gemmTN(const DA& A, const DB& B, DC& C, Work& work, Accumulate op = Accumulate::Set) noexcept {
   work = A.transpose();
   gemm(work, B, C, op);
+}
+
+// C = A A^T.
+template <typename DA, typename DC>
+void gramNT(const DA& A, DC& C) noexcept {
+  static_assert(!DA::IsRowMajor && !DC::IsRowMajor, "column-major operands");
+  eigen_assert(A.outerStride() == A.rows() || A.cols() <= 1);
+  C.resize(A.rows(), A.rows());
+  smallGram(static_cast<int>(A.rows()), static_cast<int>(A.cols()), A.data(), C.data(), C.outerStride());
+}
+
+// C = A^T A, through a transposed copy of A in `work`.
+template <typename DA, typename DC, typename Work>
+void gramTN(const DA& A, DC& C, Work& work) noexcept {
+  work = A.transpose();
+  gramNT(work, C);
 }
 
 // y = A^T x for a vector x: dot products of A's contiguous columns with x, summed in index order.
