@@ -160,11 +160,13 @@ bool manipulabilityGradient(const Matrix& bJe, double& mu, Vector& grad, Matrix&
     grad.setZero();
     return false;
   }
-  // Y = (Je Je^T)^-1 Je through the fixed-size M x M inverse (Eigen's triangular solve on an M x n
-  // block with run-time n is the generic blocked one, several times the cost).
-  const MatM inv = llt.solve(MatM::Identity());
-  auto Ym = Y.template topRows<M>();
-  Ym.noalias() = inv * Jm;
+  // Y = (Je Je^T)^-1 Je one fixed-size column at a time (a matrix right-hand side, even M x M, takes
+  // Eigen's generic blocked triangular solve, several times the cost).
+  for (int j = 0; j < n; ++j) {
+    Eigen::Matrix<double, M, 1> y = Jm.col(j);
+    llt.solveInPlace(y);
+    Y.template block<M, 1>(0, j) = y;
+  }
   for (int k = 0; k < n; ++k) {
     const Vector3 zk = bJe.block<3, 1>(3, k);
     const Vector3 vk = bJe.block<3, 1>(0, k);
