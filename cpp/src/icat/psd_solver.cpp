@@ -114,7 +114,14 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
     const double* __restrict v = &A(r0, i);
     double* __restrict hp = h + r0;
     for (int j = 0; j < len; ++j) hp[j] = 0.0;
-    for (int c = 0; c < len; ++c) {
+    int c = 0;
+    for (; c + 1 < len; c += 2) {  // two columns per pass: half the loads and stores of h
+      const double* __restrict a0 = &A(r0, r0 + c);
+      const double* __restrict a1 = a0 + A.outerStride();
+      const double v0 = v[c], v1 = v[c + 1];
+      for (int j = 0; j < len; ++j) hp[j] += a0[j] * v0 + a1[j] * v1;
+    }
+    if (c < len) {
       const double* __restrict a = &A(r0, r0 + c);
       const double vc = v[c];
       for (int j = 0; j < len; ++j) hp[j] += a[j] * vc;
