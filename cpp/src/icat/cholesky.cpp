@@ -1,13 +1,60 @@
 // Unblocked left-looking Cholesky and the two triangular solves (cholesky.hpp).
 #include "cholesky.hpp"
 
+#include <array>
 #include <cmath>
+#include <utility>
 
 namespace uvms::icat::detail {
+
+namespace {
+
+// The same algorithm with the size a compile-time constant (both matrices have leading dimension D):
+// fully unrolled, every loop bound known, so the short columns cost no loop overhead. Used up to
+// kFixedMax, where the unrolled code stays small.
+constexpr int kFixedMax = 8;
+
+template <int D>
+bool choleskyFixed(const double* S, double shift, double* L) noexcept {
+#pragma GCC unroll 16
+  for (int k = 0; k < D; ++k) {
+    double* col = L + k * D;
+    const double* sk = S + k * D;
+#pragma GCC unroll 16
+    for (int i = k; i < D; ++i) col[i] = sk[i];
+    col[k] -= shift;
+#pragma GCC unroll 16
+    for (int j = 0; j < k; ++j) {
+      const double* cj = L + j * D;
+      const double lkj = cj[k];
+#pragma GCC unroll 16
+      for (int i = k; i < D; ++i) col[i] -= cj[i] * lkj;
+    }
+    if (!(col[k] > 0.0)) return false;
+    const double piv = std::sqrt(col[k]);
+    col[k] = piv;
+    const double inv = 1.0 / piv;
+#pragma GCC unroll 16
+    for (int i = k + 1; i < D; ++i) col[i] *= inv;
+  }
+  return true;
+}
+
+using FixedKernel = bool (*)(const double*, double, double*) noexcept;
+
+template <std::size_t... I>
+constexpr std::array<FixedKernel, sizeof...(I)> makeFixed(std::index_sequence<I...>) {
+  return {{&choleskyFixed<static_cast<int>(I) + 1>...}};
+}
+
+constexpr auto kFixed = makeFixed(std::make_index_sequence<kFixedMax>{});
+
+}  // namespace
 
 bool Cholesky::compute(const SMat& S, double shift) noexcept {
   const Eigen::Index d = S.rows();
   L.resize(d, d);
+  if (d >= 1 && d <= kFixedMax) return kFixed[static_cast<std::size_t>(d - 1)](S.data(), shift, L.data());
   for (Eigen::Index k = 0; k < d; ++k) {
     // Column k from the columns before it: L(k:, k) = S(k:, k) - sum_j L(k:, j) L(k, j), two earlier
     // columns per pass (half the loads and stores of the column), the first pass reading S.
