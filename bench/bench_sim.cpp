@@ -2,15 +2,10 @@
 // at least 500x faster than real time. Reported as counters: realtime_factor = simulated s / wall s.
 // Also: one runner step (controller cycle + records + log) and the controller cycle alone, to show
 // where the time goes.
-// Measured 2026-12-12 (2-core VM, load ~3): single 120 s mission 0.41 s = 293x real time (264x with the
-// LCM log), dual 0.59 s = 204x; controller cycle 46 us of the ~34 us/step average. The runner itself
-// (records, log) is a few percent: the 500x target needs a ~2x faster controller cycle (iCAT solve).
-// Measured 2026-12-16 (same VM, the other core busy, 3 runs each): after the spectral PsdSolver path
-// (eigenvectors never formed for one-column right-hand sides) single mission 0.35-0.38 s = 313-339x
-// (realtime_factor_cpu; 280x before on the same load), controller cycle 43-56 us (noise-dominated;
-// callgrind: whole benchmark 2.41G -> 2.09G instructions, icat::solve -17%). Still short of 500x: the
-// remaining solver time is Eigen's small GEMMs (~29% of all instructions with packing and memset), the
-// tridiagonal QR and tridiagonalisation (~14%) and the LLTs (~7%); -march=native gave no clear gain.
+// Measured figures and their history: README "Measured figures". The instruction count per step is
+// the machine-independent one (this VM's wall clock moves by 30 % from minute to minute):
+//   valgrind --tool=callgrind --toggle-collect='uvms::sim::MissionRunner::run*' \
+//     bench_sim --benchmark_filter='BM_SingleMission120s/'      # 3 missions = 36 000 steps
 #include <benchmark/benchmark.h>
 
 #include <chrono>
