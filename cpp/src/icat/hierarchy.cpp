@@ -211,7 +211,13 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
       static_cast<int>(data.level.size()) != K || data.rhoAfterLevel.rows() != N ||
       data.rhoAfterLevel.cols() != K)
     return fail(Status::SizeMismatch);
-  // Validate every input before touching anything.
+  // Validate every input before touching anything. Non-finite values are found by propagation (x * 0
+  // is 0 for finite x, NaN otherwise): one branch-free pass per array instead of one test per entry.
+  auto finite = [](const double* x, Eigen::Index n) noexcept {
+    double z = 0.0;
+    for (Eigen::Index i = 0; i < n; ++i) z += x[i] * 0.0;
+    return z == 0.0;
+  };
   bool sizesOk = true, finiteOk = data.transition.allFinite(), rangeOk = true;
   for (int k = 0; k < K; ++k) {
     const LevelInput& l = data.level[static_cast<std::size_t>(k)];
@@ -220,8 +226,9 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
       sizesOk = false;
       break;
     }
-    finiteOk = finiteOk && l.J.allFinite() && l.a.allFinite() && l.xref.allFinite();
-    rangeOk = rangeOk && (l.a.array() >= 0.0).all() && (l.a.array() <= 1.0).all();
+    finiteOk =
+        finiteOk && finite(l.J.data(), l.J.size()) && finite(l.a.data(), m) && finite(l.xref.data(), m);
+    for (int i = 0; i < m; ++i) rangeOk = rangeOk && l.a(i) >= 0.0 && l.a(i) <= 1.0;
   }
   if (!sizesOk) return fail(Status::SizeMismatch);
   if (!finiteOk) return fail(Status::NonFiniteInput);

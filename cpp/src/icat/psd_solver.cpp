@@ -133,7 +133,17 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
     }
     const double k = -0.5 * tau * hv;
     for (int j = 0; j < len; ++j) hp[j] += k * v[j];
-    for (int c = 0; c < len; ++c) {
+    c = 0;
+    for (; c + 1 < len; c += 2) {  // two columns per pass share the loads of v and h
+      double* __restrict a0 = &A(r0, r0 + c);
+      double* __restrict a1 = a0 + A.outerStride();
+      const double h0 = hp[c], v0 = v[c], h1 = hp[c + 1], v1 = v[c + 1];
+      for (int j = 0; j < len; ++j) {
+        a0[j] -= v[j] * h0 + hp[j] * v0;
+        a1[j] -= v[j] * h1 + hp[j] * v1;
+      }
+    }
+    if (c < len) {
       double* __restrict a = &A(r0, r0 + c);
       const double hc = hp[c], vc = v[c];
       for (int j = 0; j < len; ++j) a[j] -= v[j] * hc + hp[j] * vc;
