@@ -1,9 +1,8 @@
 // Internal building blocks of the fast iCAT solver. Not a public header. Workspace types (fixed
 // maximum sizes, never on the heap) in detail_types.hpp.
 #pragma once
-#include <Eigen/Cholesky>  // the factored form's fallback: HouseholderQR
 #include <Eigen/Eigenvalues>
-#include <Eigen/QR>
+#include <Eigen/QR>  // the factored form's fallback: HouseholderQR
 #include <algorithm>
 #include <cmath>
 
