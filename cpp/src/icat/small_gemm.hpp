@@ -22,26 +22,30 @@ void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Ind
 // kernel (half the products of a general C = A B^T), then mirrored, so C is exactly symmetric.
 void smallGram(int m, int k, const double* A, double* C, Eigen::Index ldc) noexcept;
 
-// C op= A B. A: column-major with contiguous columns of length rows (a whole matrix, or leftCols()).
-template <typename DA, typename DB, typename DC>
-void gemm(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
+// C op= A op(B), op(B) = B or B^T. A: column-major with contiguous columns of length rows (a whole
+// matrix, or leftCols()). B^T needs no copy: the kernel reads B through its two strides, swapped.
+template <bool TransposeB, typename DA, typename DB, typename DC>
+void product(const DA& A, const DB& B, DC& C, Accumulate op) noexcept {
   static_assert(!DA::IsRowMajor && !DB::IsRowMajor && !DC::IsRowMajor, "column-major operands");
   eigen_assert(A.outerStride() == A.rows() || A.cols() <= 1);
-  eigen_assert(A.cols() == B.rows());
-  if (op == Accumulate::Set) C.resize(A.rows(), B.cols());
-  smallGemm(static_cast<int>(A.rows()), static_cast<int>(B.cols()), static_cast<int>(A.cols()), A.data(),
-            B.data(), B.innerStride(), B.outerStride(), C.data(), C.outerStride(), op);
+  eigen_assert(A.cols() == (TransposeB ? B.cols() : B.rows()));
+  const Eigen::Index n = TransposeB ? B.rows() : B.cols();
+  if (op == Accumulate::Set) C.resize(A.rows(), n);
+  smallGemm(static_cast<int>(A.rows()), static_cast<int>(n), static_cast<int>(A.cols()), A.data(), B.data(),
+            TransposeB ? B.outerStride() : B.innerStride(), TransposeB ? B.innerStride() : B.outerStride(),
+            C.data(), C.outerStride(), op);
+}
+
+// C op= A B.
+template <typename DA, typename DB, typename DC>
+void gemm(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
+  product<false>(A, B, C, op);
 }
 
 // C op= A B^T.
 template <typename DA, typename DB, typename DC>
 void gemmNT(const DA& A, const DB& B, DC& C, Accumulate op = Accumulate::Set) noexcept {
-  static_assert(!DA::IsRowMajor && !DB::IsRowMajor && !DC::IsRowMajor, "column-major operands");
-  eigen_assert(A.outerStride() == A.rows() || A.cols() <= 1);
-  eigen_assert(A.cols() == B.cols());
-  if (op == Accumulate::Set) C.resize(A.rows(), B.rows());
-  smallGemm(static_cast<int>(A.rows()), static_cast<int>(B.rows()), static_cast<int>(A.cols()), A.data(),
-            B.data(), B.outerStride(), B.innerStride(), C.data(), C.outerStride(), op);
+  product<true>(A, B, C, op);
 }
 
 // C op= A^T B, through a transposed copy of A in `work` (the kernel wants contiguous columns of the
