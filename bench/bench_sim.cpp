@@ -5,7 +5,7 @@
 // Measured figures and their history: README "Measured figures". The instruction count per step is
 // the machine-independent one (this VM's wall clock moves by 30 % from minute to minute):
 //   valgrind --tool=callgrind --toggle-collect='uvms::sim::MissionRunner::run*' \
-//     bench_sim --benchmark_filter='BM_SingleMission120s/'      # 3 missions = 36 000 steps
+//     bench_sim --benchmark_filter='BM_SingleMission120s/'      # 10 x 3 missions = 360 000 steps
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -78,7 +78,14 @@ void BM_ControllerCycle(benchmark::State& st) {
   }
 }
 
-BENCHMARK(BM_SingleMission120s)->Unit(benchmark::kMillisecond)->Iterations(3);
+// Ten repetitions of three missions, reported as mean / median / stddev / cv of every counter: this
+// VM's wall clock moves by tens of percent from one second to the next (other tenants), and the
+// median over repetitions is the figure that says what the code does rather than what the neighbours do.
+BENCHMARK(BM_SingleMission120s)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->Repetitions(10)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(BM_SingleMission120sWithLog)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_DualMission120s)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ControllerCycle)->Unit(benchmark::kMicrosecond);

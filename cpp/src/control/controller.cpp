@@ -1,6 +1,7 @@
 // control::Controller (see controller.hpp).
 #include "uvms/control/controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -313,9 +314,13 @@ Status Controller::prepare(double t, const UvmsState& state) noexcept {
     icat::LevelInput& L = I.hd->level[static_cast<std::size_t>(I.level_of[i])];
     const int off = I.row_offset[i];
     const int rows = I.tasks[i]->rows();
-    L.J.middleRows(off, rows) = I.outs[i].J;
-    L.a.segment(off, rows) = I.outs[i].activation;
-    L.xref.segment(off, rows) = I.outs[i].reference;
+    // Column by column (contiguous runs of `rows`): Eigen's generic block assignment of a middle-rows
+    // block costs several times the copy itself at these sizes.
+    const tasks::TaskOutput& o = I.outs[i];
+    for (Eigen::Index c = 0; c < L.J.cols(); ++c)
+      std::copy_n(o.J.col(c).data(), rows, L.J.col(c).data() + off);
+    std::copy_n(o.activation.data(), rows, L.a.data() + off);
+    std::copy_n(o.reference.data(), rows, L.xref.data() + off);
   }
 
   if (!I.started) {

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <utility>
 
+#include "simd.hpp"
+
 namespace uvms::icat::detail {
 
 namespace {
@@ -15,7 +17,7 @@ namespace {
 constexpr int kFixedMax = 8;
 
 template <int D>
-bool choleskyFixed(const double* S, double shift, double* L) noexcept {
+bool choleskyFixed(const double* S, double shift, double* L, double* invd) noexcept {
 #pragma GCC unroll 16
   for (int k = 0; k < D; ++k) {
     double* col = L + k * D;
@@ -34,13 +36,14 @@ bool choleskyFixed(const double* S, double shift, double* L) noexcept {
     const double piv = std::sqrt(col[k]);
     col[k] = piv;
     const double inv = 1.0 / piv;
+    invd[k] = inv;
 #pragma GCC unroll 16
     for (int i = k + 1; i < D; ++i) col[i] *= inv;
   }
   return true;
 }
 
-using FixedKernel = bool (*)(const double*, double, double*) noexcept;
+using FixedKernel = bool (*)(const double*, double, double*, double*) noexcept;
 
 template <std::size_t... I>
 constexpr std::array<FixedKernel, sizeof...(I)> makeFixed(std::index_sequence<I...>) {
@@ -54,7 +57,9 @@ constexpr auto kFixed = makeFixed(std::make_index_sequence<kFixedMax>{});
 bool Cholesky::compute(const SMat& S, double shift) noexcept {
   const Eigen::Index d = S.rows();
   L.resize(d, d);
-  if (d >= 1 && d <= kFixedMax) return kFixed[static_cast<std::size_t>(d - 1)](S.data(), shift, L.data());
+  invDiag.resize(d);
+  if (d >= 1 && d <= kFixedMax)
+    return kFixed[static_cast<std::size_t>(d - 1)](S.data(), shift, L.data(), invDiag.data());
   for (Eigen::Index k = 0; k < d; ++k) {
     // Column k from the columns before it: L(k:, k) = S(k:, k) - sum_j L(k:, j) L(k, j), two earlier
     // columns per pass (half the loads and stores of the column), the first pass reading S.
@@ -86,6 +91,7 @@ bool Cholesky::compute(const SMat& S, double shift) noexcept {
     const double piv = std::sqrt(col[k]);
     col[k] = piv;
     const double inv = 1.0 / piv;
+    invDiag(k) = inv;
     for (Eigen::Index i = k + 1; i < d; ++i) col[i] *= inv;
   }
   return true;
@@ -93,32 +99,33 @@ bool Cholesky::compute(const SMat& S, double shift) noexcept {
 
 namespace {
 
-void solveColumn(const SMat& L, double* b) noexcept {
+void solveColumn(const SMat& L, const SVec& invDiag, double* b) noexcept {
   const Eigen::Index d = L.rows();
-  // L y = b, column by column (axpy on the contiguous columns of L).
-  for (Eigen::Index j = 0; j < d; ++j) {
+  // L y = b, column by column (axpy on the contiguous columns of L, pairs aligned: subtractScaled).
+  const int n = static_cast<int>(d);
+  for (int j = 0; j < n; ++j) {
     const double* cj = &L(0, j);
-    const double yj = b[j] / cj[j];
+    const double yj = b[j] * invDiag(j);
     b[j] = yj;
-    for (Eigen::Index i = j + 1; i < d; ++i) b[i] -= cj[i] * yj;
+    subtractScaled(b, cj, yj, j + 1, n);
   }
   // L^T x = y, row j of L^T being column j of L (a dot product).
   for (Eigen::Index j = d - 1; j >= 0; --j) {
     const double* cj = &L(0, j);
     double acc = b[j];
     for (Eigen::Index i = j + 1; i < d; ++i) acc -= cj[i] * b[i];
-    b[j] = acc / cj[j];
+    b[j] = acc * invDiag(j);
   }
 }
 
 }  // namespace
 
 void Cholesky::solveInPlace(SMat& b) const noexcept {
-  for (Eigen::Index c = 0; c < b.cols(); ++c) solveColumn(L, &b(0, c));
+  for (Eigen::Index c = 0; c < b.cols(); ++c) solveColumn(L, invDiag, &b(0, c));
 }
 
 void Cholesky::solveInPlace(SVec& b) const noexcept {
-  solveColumn(L, b.data());
+  solveColumn(L, invDiag, b.data());
 }
 
 }  // namespace uvms::icat::detail

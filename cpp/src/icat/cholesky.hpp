@@ -9,7 +9,9 @@
 namespace uvms::icat::detail {
 
 struct Cholesky {
-  SMat L;  // lower factor, S - shift I = L L^T (only the lower triangle is meaningful)
+  SMat L;        // lower factor, S - shift I = L L^T (only the lower triangle is meaningful)
+  SVec invDiag;  // 1 / L(i, i): the solves multiply by it (a division on their dependency chain costs
+                 // three times a multiplication)
 
   // Factors S - shift I from S's lower triangle. False (L unusable) when a pivot is not positive,
   // i.e. S - shift I is not numerically positive definite; that test is what Eigen::LLT reports.

@@ -34,6 +34,9 @@ struct RotationLog {
 // (Eigen's 30 n iteration limit) or when the log would overflow; x is then partly rotated.
 bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double* x = nullptr) noexcept;
 
+// x <- G x for G the product of the logged rotations (the eigenvector matrix of the tridiagonal).
+void applyRotations(const RotationLog& log, double* x) noexcept;
+
 // Householder tridiagonalisation of the symmetric A (n x n, lower triangle read) in place, the same
 // reflectors as Eigen's tridiagonalization_inplace but as plain loops (at n <= 32 Eigen's generic SYMV
 // and rank-2 update are overhead-dominated): diag, sub get the tridiagonal, the essential part of
@@ -176,13 +179,7 @@ void PsdSolver::apply(const SMat& Sm, double lambda, double eta, const Rhs& rhs,
   if (tridiagonalEigen(diag.data(), sub.data(), static_cast<int>(d), rot, vector ? work.data() : nullptr)) {
     if (vector) {
       for (Eigen::Index i = 0; i < d; ++i) work(i, 0) *= regInverse(diag(i) * scale, lambda, eta);
-      for (int t = rot.count - 1; t >= 0; --t) {
-        const int i = rot.k[t];
-        const double c = rot.c[t], s = rot.s[t];
-        const double x = work(i, 0), y = work(i + 1, 0);
-        work(i, 0) = c * x + s * y;
-        work(i + 1, 0) = c * y - s * x;
-      }
+      applyRotations(rot, work.data());
       applyReflectors(shifted, hcoeffs, work, false);
       out = work;
       return;

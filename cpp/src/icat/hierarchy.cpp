@@ -9,6 +9,7 @@
 
 #include "detail.hpp"
 #include "small_gemm.hpp"
+#include "uvms/core/finite.hpp"
 #include "uvms/icat/pinv_reg.hpp"
 
 namespace uvms::icat {
@@ -211,14 +212,8 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
       static_cast<int>(data.level.size()) != K || data.rhoAfterLevel.rows() != N ||
       data.rhoAfterLevel.cols() != K)
     return fail(Status::SizeMismatch);
-  // Validate every input before touching anything. Non-finite values are found by propagation (x * 0
-  // is 0 for finite x, NaN otherwise): one branch-free pass per array instead of one test per entry.
-  auto finite = [](const double* x, Eigen::Index n) noexcept {
-    double z = 0.0;
-    for (Eigen::Index i = 0; i < n; ++i) z += x[i] * 0.0;
-    return z == 0.0;
-  };
-  bool sizesOk = true, finiteOk = data.transition.allFinite(), rangeOk = true;
+  // Validate every input before touching anything (uvms::allFinite: one branch-free pass per array).
+  bool sizesOk = true, finiteOk = allFinite(data.transition), rangeOk = true;
   for (int k = 0; k < K; ++k) {
     const LevelInput& l = data.level[static_cast<std::size_t>(k)];
     const int m = model.rows(k);
@@ -226,8 +221,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
       sizesOk = false;
       break;
     }
-    finiteOk =
-        finiteOk && finite(l.J.data(), l.J.size()) && finite(l.a.data(), m) && finite(l.xref.data(), m);
+    finiteOk = finiteOk && allFinite(l.J) && allFinite(l.a) && allFinite(l.xref);
     for (int i = 0; i < m; ++i) rangeOk = rangeOk && l.a(i) >= 0.0 && l.a(i) <= 1.0;
   }
   if (!sizesOk) return fail(Status::SizeMismatch);
@@ -301,7 +295,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
   if (model.hasDampingLevel() && !qIsIdentity) {
     // Final damping level: J = I, A = I, xref = 0. (With Q = I, rho = 0 and it is a no-op.)
     c.m = N;
-    c.Jc.setIdentity(N, N);
+    // (c.Jc is not read on the J = I path: formGF and the residual use Q and rho directly.)
     c.ac.setOnes(N);
     c.sa.setOnes(N);
     c.a32.setOnes(N);
@@ -317,7 +311,7 @@ Status solve(const HierarchyModel& model, HierarchyData& data) noexcept {
     const double s = saturationFactor(w.rho.data(), sat.upper.data(), sat.lower.data(), N);
     w.rho *= s;
   }
-  if (!w.rho.allFinite()) return fail(Status::NonFiniteInput);
+  if (!allFinite(w.rho)) return fail(Status::NonFiniteInput);
   data.ydot = w.rho;
   data.levelsProcessed = processed;
   return Status::Ok;

@@ -11,14 +11,30 @@
 #include <limits>
 
 #include "detail.hpp"
+#include "simd.hpp"
 
 namespace uvms::icat::detail {
 
 namespace {
 
+// Sum of a[i] b[i] in two interleaved partial sums: the reductions of the reflectors are short and on
+// the algorithm's dependency chain, where one running sum waits an add latency per entry.
+inline double dot2(const double* a, const double* b, int n) noexcept {
+  double s0 = 0.0, s1 = 0.0;
+  int i = 0;
+  for (; i + 1 < n; i += 2) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+  }
+  if (i < n) s0 += a[i] * b[i];
+  return s0 + s1;
+}
+
 // One Francis step with Wilkinson shift on the unreduced block [start, end] (Eigen's
 // tridiagonal_qr_step), recording each rotation instead of applying it to a d x d matrix.
-bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log, double* vec) noexcept {
+__attribute__((always_inline)) inline bool qrStep(double* __restrict diag, double* __restrict sub, int start,
+                                                  int end, RotationLog& log,
+                                                  double* __restrict vec) noexcept {
   const double td = (diag[end - 1] - diag[end]) * 0.5;
   const double e = sub[end - 1];
   double mu = diag[end];
@@ -38,45 +54,67 @@ bool qrStep(double* diag, double* sub, int start, int end, RotationLog& log, dou
   }
   double x = diag[start] - mu;
   double z = sub[start];
-  for (int k = start; k < end && z != 0.0; ++k) {
-    if (log.count == RotationLog::kCapacity) return false;
+  if (log.count + (end - start) > RotationLog::kCapacity) return false;
+  // The sweep's running entries are carried in locals (dk = diag[k], ek = sub[k], ep = sub[k-1] as the
+  // previous rotation left them): through the arrays, the stores to diag, sub, vec and the log (which
+  // the compiler must assume alias) forced a reload of every operand after every store.
+  int* __restrict lk = log.k + log.count;
+  double* __restrict lc = log.c + log.count;
+  double* __restrict ls = log.s + log.count;
+  double dk = diag[start], ek = sub[start], ep = 0.0;
+  // vec[k] likewise (vk): rotation k's second entry is rotation k+1's first. Through memory, the pair
+  // would be loaded as one 16-byte vector overlapping the previous pair's store, which the processor
+  // cannot forward (a stall of ~15 cycles per rotation).
+  double vk = vec ? vec[start] : 0.0;
+  int k = start;
+  for (; k < end && z != 0.0; ++k) {
     // Givens rotation with [c -s; s c]^T [x; z] = [r; 0]: Eigen's makeGivens gives c = x / r,
-    // s = -z / r in every branch; in that closed form the dependency chain through the sweep has one
-    // division less. Tiny operands (x^2 + z^2 underflowing) take Eigen's scaled form.
+    // s = -z / r in every branch; in that closed form the sweep's dependency chain (through x and z to
+    // the next rotation) holds one square root and one division, the two divisions running side by
+    // side. Tiny operands (x^2 + z^2 underflowing) take Eigen's scaled form.
     double c, s;
     const double rr = x * x + z * z;
     if (rr > 1e-280) {
-      const double inv = 1.0 / std::sqrt(rr);
-      c = x * inv;
-      s = -z * inv;
+      const double r = std::sqrt(rr);
+      c = x / r;
+      s = -z / r;
     } else {
       Eigen::JacobiRotation<double> rot;
       rot.makeGivens(x, z);
       c = rot.c();
       s = rot.s();
     }
-    const double sdk = s * diag[k] + c * sub[k];
-    const double dkp1 = s * sub[k] + c * diag[k + 1];
-    diag[k] = c * (c * diag[k] - s * sub[k]) - s * (c * sub[k] - s * diag[k + 1]);
-    diag[k + 1] = s * sdk + c * dkp1;
-    sub[k] = c * sdk - s * dkp1;
-    if (k > start) sub[k - 1] = c * sub[k - 1] - s * z;
-    x = sub[k];
+    const double dk1 = diag[k + 1];
+    const double sdk = s * dk + c * ek;
+    const double dkp1 = s * ek + c * dk1;
+    diag[k] = c * (c * dk - s * ek) - s * (c * ek - s * dk1);
+    dk = s * sdk + c * dkp1;
+    const double sk = c * sdk - s * dkp1;
+    if (k > start) sub[k - 1] = c * ep - s * z;
+    sub[k] = sk;
+    ep = sk;
+    x = sk;
     if (k < end - 1) {
-      z = -s * sub[k + 1];
-      sub[k + 1] = c * sub[k + 1];
+      const double e1 = sub[k + 1];
+      z = -s * e1;
+      ek = c * e1;
+      sub[k + 1] = ek;
     }
     if (vec) {
       // Applied as made: independent of the sweep's own dependency chain, so it overlaps with it.
-      const double vk = vec[k], vk1 = vec[k + 1];
+      const double vk1 = vec[k + 1];
       vec[k] = c * vk - s * vk1;
-      vec[k + 1] = s * vk + c * vk1;
+      vk = s * vk + c * vk1;
     }
-    log.k[log.count] = k;
-    log.c[log.count] = c;
-    log.s[log.count] = s;
-    ++log.count;
+    *lk++ = k;
+    *lc++ = c;
+    *ls++ = s;
   }
+  if (k > start) {
+    diag[k] = dk;
+    if (vec) vec[k] = vk;
+  }
+  log.count += k - start;
   return true;
 }
 
@@ -93,8 +131,8 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
   for (int i = 0; i < n - 1; ++i) {
     // Reflector of x = A(i+1:n, i) (Eigen's makeHouseholderInPlace): v = [1; x(1:) / (x0 - beta)].
     const int r0 = i + 1;
-    double tailSq = 0.0;
-    for (int j = r0 + 1; j < n; ++j) tailSq += A(j, i) * A(j, i);
+    const double* tail = A.col(i).data() + r0 + 1;  // (pointer arithmetic: may be one past the end)
+    const double tailSq = dot2(tail, tail, n - r0 - 1);
     const double c0 = A(r0, i);
     double tau = 0.0, beta = c0;
     if (tailSq <= std::numeric_limits<double>::min()) {
@@ -126,11 +164,8 @@ void tridiagonalize(SMat& A, SVec& diag, SVec& sub, SVec& hcoeffs) noexcept {
       const double vc = v[c];
       for (int j = 0; j < len; ++j) hp[j] += a[j] * vc;
     }
-    double hv = 0.0;
-    for (int j = 0; j < len; ++j) {
-      hp[j] *= tau;
-      hv += hp[j] * v[j];
-    }
+    for (int j = 0; j < len; ++j) hp[j] *= tau;
+    const double hv = dot2(hp, v, len);
     const double k = -0.5 * tau * hv;
     for (int j = 0; j < len; ++j) hp[j] += k * v[j];
     c = 0;
@@ -163,11 +198,10 @@ void applyReflectors(const SMat& A, const SVec& hcoeffs, SVec& x, bool transpose
     const int i = transpose ? t : n - 2 - t;
     const double tau = hcoeffs(i);
     if (tau == 0.0) continue;
-    double dot = x(i + 1);
-    for (int j = i + 2; j < n; ++j) dot += A(j, i) * x(j);
+    double dot = x(i + 1) + dot2(A.col(i).data() + i + 2, x.data() + i + 2, n - i - 2);
     dot *= tau;
     x(i + 1) -= dot;
-    for (int j = i + 2; j < n; ++j) x(j) -= dot * A(j, i);
+    subtractScaled(x.data(), A.col(i).data(), dot, i + 2, n);  // consecutive reflectors: begin moves by one
   }
 }
 
@@ -180,8 +214,7 @@ void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log
     const double tau = hcoeffs(i);
     if (tau == 0.0) continue;
     for (int col = i + 1; col < n; ++col) {
-      double dot = V(i + 1, col);
-      for (int j = i + 2; j < n; ++j) dot += A(j, i) * V(j, col);
+      double dot = V(i + 1, col) + dot2(A.col(i).data() + i + 2, V.col(col).data() + i + 2, n - i - 2);
       dot *= tau;
       V(i + 1, col) -= dot;
       for (int j = i + 2; j < n; ++j) V(j, col) -= dot * A(j, i);
@@ -200,7 +233,10 @@ void formEigenvectors(const SMat& A, const SVec& hcoeffs, const RotationLog& log
   }
 }
 
-bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double* x) noexcept {
+namespace {
+
+__attribute__((always_inline)) inline bool tridiagonalEigenBody(double* diag, double* sub, int n,
+                                                                RotationLog& log, double* x) noexcept {
   // Deflation and block search of Eigen's computeFromTridiagonal_impl.
   constexpr int kMaxIterations = 30;  // SelfAdjointEigenSolver::m_maxIterations
   const double considerAsZero = std::numeric_limits<double>::min();
@@ -234,6 +270,49 @@ bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double
     if (!qrStep(diag, sub, start, end, log, x)) return false;
   }
   return true;
+}
+
+bool tridiagonalEigenBase(double* diag, double* sub, int n, RotationLog& log, double* x) noexcept {
+  return tridiagonalEigenBody(diag, sub, n, log, x);
+}
+
+// The same scalar code in the AVX (VEX) encoding, used where small_gemm's AVX kernels are: its
+// three-operand forms save the register copies of SSE2's two-operand ones (about 12 % of this loop's
+// instructions). Same operations in the same order and no FMA in target "avx": bit-identical results.
+// The build itself targets baseline x86-64 (a vehicle computer may lack AVX, and Eigen's types must
+// keep one layout in every translation unit); this function sees only raw pointers.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target("avx")))
+#endif
+bool tridiagonalEigenAvx(double* diag, double* sub, int n, RotationLog& log, double* x) noexcept {
+  return tridiagonalEigenBody(diag, sub, n, log, x);
+}
+
+}  // namespace
+
+void applyRotations(const RotationLog& log, double* w) noexcept {
+  // Last to first; in a reversed sweep rotation (i, i+1) follows (i+1, i+2), so w[i+1] is the entry
+  // the previous rotation left in `held` (kept in a register, for the store-forwarding reason of
+  // qrStep). held = -1: nothing pending.
+  int held = -1;
+  double hv = 0.0;
+  for (int t = log.count - 1; t >= 0; --t) {
+    const int i = log.k[t];
+    const double c = log.c[t], s = log.s[t];
+    if (i + 1 != held) {
+      if (held >= 0) w[held] = hv;
+      hv = w[i + 1];
+    }
+    const double x = w[i], y = hv;
+    w[i + 1] = c * y - s * x;
+    hv = c * x + s * y;
+    held = i;
+  }
+  if (held >= 0) w[held] = hv;
+}
+
+bool tridiagonalEigen(double* diag, double* sub, int n, RotationLog& log, double* x) noexcept {
+  return (wideKernelsInUse() ? tridiagonalEigenAvx : tridiagonalEigenBase)(diag, sub, n, log, x);
 }
 
 }  // namespace uvms::icat::detail

@@ -18,6 +18,14 @@ enum class Accumulate { Set, Add, Subtract };  // C = A B, C += A B, C -= A B
 void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Index bInner,
                Eigen::Index bOuter, double* C, Eigen::Index ldc, Accumulate op) noexcept;
 
+// The kernels exist twice: on two-lane vectors (SSE2 / NEON, always) and on four-lane AVX vectors
+// (x86-64 processors with AVX, detected at load time and then used by default). Both give
+// bit-identical results. useWideKernels(false) selects the two-lane ones (tests, comparisons); it
+// returns whether the wide ones are now in use. Not for the control cycle: set it at configuration.
+bool wideKernelsAvailable() noexcept;
+bool useWideKernels(bool on) noexcept;
+bool wideKernelsInUse() noexcept;
+
 // C = A A^T (m x m) for A m x k, column-major with leading dimension m: the lower triangle by the
 // kernel (half the products of a general C = A B^T), then mirrored, so C is exactly symmetric.
 void smallGram(int m, int k, const double* A, double* C, Eigen::Index ldc) noexcept;

@@ -169,7 +169,7 @@ Status integrate(const UvmsModel& model, UvmsState& state, ConstVectorRef ydot, 
   const Vector3 nu = ydot.segment<3>(nq);
   const Vector3 omega = ydot.segment<3>(nq + 3);
   state.wTv.translation() += R * nu * dt;
-  state.wTv.linear() = orthonormalize(R * expSO3(omega * dt));
+  state.wTv.linear() = reorthonormalize(R * expSO3(omega * dt));
   return Status::Ok;
 }
 

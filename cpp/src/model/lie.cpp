@@ -109,6 +109,15 @@ Matrix3 orthonormalize(const Matrix3& R) noexcept {
   return U * V.transpose();
 }
 
+Matrix3 reorthonormalize(const Matrix3& R) noexcept {
+  Matrix3 M = -(R.transpose() * R);
+  M.diagonal().array() += 3.0;  // 3 I - R^T R = 2 I - (R^T R - I)
+  // Far from orthonormal (a pose set from outside, not a product of rotations) the single step is not
+  // enough, or diverges: the SVD then.
+  if (!((M - 2.0 * Matrix3::Identity()).cwiseAbs().maxCoeff() <= 1e-6)) return orthonormalize(R);
+  return 0.5 * (R * M);
+}
+
 void saturate(VectorRef x, double s) noexcept {
   if (!x.allFinite() || !(s > 0.0)) {
     x.setZero();

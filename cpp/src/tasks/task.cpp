@@ -1,6 +1,8 @@
 // Task base: sizing, mask, and the update wrapper that enforces the safe-output contract.
 #include "uvms/tasks/task.hpp"
 
+#include "uvms/core/finite.hpp"
+
 namespace uvms::tasks {
 
 void TaskOutput::resize(int rows, int dof) {
@@ -49,8 +51,8 @@ Status Task::update(const UvmsModel& model, const UvmsData& data, const TaskCont
     return s;
   }
   out.activation.array() *= mask_.array();
-  if (!out.J.allFinite() || !out.activation.allFinite() || !out.reference.allFinite() ||
-      !out.value.allFinite() || !out.error.allFinite()) {
+  if (!allFinite(out.J) || !allFinite(out.activation) || !allFinite(out.reference) || !allFinite(out.value) ||
+      !allFinite(out.error)) {
     out.setZero();
     return Status::NonFiniteInput;
   }

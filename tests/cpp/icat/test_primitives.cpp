@@ -4,6 +4,7 @@
 #include <Eigen/SVD>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "../../../cpp/src/icat/detail.hpp"
 #include "problems.hpp"
@@ -154,6 +155,50 @@ TEST(Shortcuts, PsdSolverCholeskyAndEigenPathsEqualSvd) {
   }
   EXPECT_GT(nChol, 50);  // both paths really exercised
   EXPECT_GT(nEig, 50);
+}
+
+// The product kernels (small_gemm) against a plain triple loop that sums each entry in the inner
+// index's order: bit for bit, on both kernel sets (two-lane, and AVX where the processor has it), for
+// every row count, both strides of B (B and B^T) and the three accumulation modes.
+TEST(SmallGemm, BothKernelSetsEqualThePlainLoopBitForBit) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01;
+  const bool wide = detail::wideKernelsAvailable();
+  for (const bool useWide : {false, true}) {
+    if (useWide && !wide) continue;
+    EXPECT_EQ(detail::useWideKernels(useWide), useWide);
+    for (int m = 1; m <= detail::kMaxDim; ++m) {
+      for (const int n : {1, 2, 3, 7}) {
+        for (const int k : {1, 5, 13}) {
+          for (const bool transB : {false, true}) {
+            std::vector<double> A(static_cast<std::size_t>(m * k)), B(static_cast<std::size_t>(k * n));
+            for (double& x : A) x = n01(rng);
+            for (double& x : B) x = n01(rng);
+            // entry (p, j) of op(B): B stored k x n (column-major) or n x k (its transpose)
+            const Eigen::Index bi = transB ? n : 1, bo = transB ? 1 : k;
+            for (const auto op :
+                 {detail::Accumulate::Set, detail::Accumulate::Add, detail::Accumulate::Subtract}) {
+              const int ldc = m + 3;  // a leading dimension larger than m
+              std::vector<double> C(static_cast<std::size_t>(ldc * n)), R;
+              for (double& x : C) x = n01(rng);
+              R = C;
+              detail::smallGemm(m, n, k, A.data(), B.data(), bi, bo, C.data(), ldc, op);
+              for (int j = 0; j < n; ++j)
+                for (int i = 0; i < m; ++i) {
+                  double acc = 0.0;
+                  for (int p = 0; p < k; ++p) acc += A[i + p * m] * B[p * bi + j * bo];
+                  double& r = R[i + j * ldc];
+                  r = op == detail::Accumulate::Set ? acc : op == detail::Accumulate::Add ? r + acc : r - acc;
+                }
+              ASSERT_EQ(C, R) << "m " << m << " n " << n << " k " << k << " wide " << useWide;
+            }
+          }
+        }
+      }
+    }
+  }
+  detail::useWideKernels(true);  // back to the default
+  EXPECT_EQ(detail::wideKernelsInUse(), wide);
 }
 
 TEST(Shortcuts, GramIdentity) {

@@ -6,6 +6,7 @@
 #include <limits>
 #include <random>
 
+#include "../../../cpp/src/icat/small_gemm.hpp"
 #include "problems.hpp"
 #include "support/alloc_counter.hpp"
 #include "uvms/icat/bells.hpp"
@@ -95,21 +96,36 @@ TEST(Level, FastLevelOperatorsEqualPlainFormula) {
   }
 }
 
-class FastVsReference : public ::testing::TestWithParam<std::tuple<int, std::vector<int>>> {};
+class FastVsReference : public ::testing::TestWithParam<std::tuple<int, std::vector<int>>> {
+ protected:
+  // Random inputs for trial number `trial`; every third trial with Jacobians scaled down so that the
+  // regularisation band (sigma < eta) is hit.
+  static void trialInputs(const HierarchyModel& model, HierarchyData& data, std::mt19937& rng, int trial) {
+    randomInputs(model, data, rng);
+    const double scale = trial % 3 == 0 ? 0.05 : 1.0;
+    for (auto& l : data.level) l.J *= scale;
+  }
+};
 
-TEST_P(FastVsReference, HierarchyEqualsPlainSvdFormulas) {
+// Also: the two compilations of the hot loops (small_gemm's kernel sets, the QR's AVX clone; one set
+// only on a processor without AVX) give the same solution bit for bit.
+TEST_P(FastVsReference, HierarchyEqualsPlainSvdFormulasOnBothKernelSets) {
   const auto [N, rows] = GetParam();
   HierarchyModel model(makeSpec(N, rows));
   HierarchyData data(model);
   std::mt19937 rng(100 + N);
+  const bool wide = detail::wideKernelsAvailable();
   for (int trial = 0; trial < 100; ++trial) {
-    randomInputs(model, data, rng);
-    // Some trials with scaled-down Jacobians so that the regularisation band (sigma < eta) is hit.
-    const double scale = trial % 3 == 0 ? 0.05 : 1.0;
-    for (auto& l : data.level) l.J *= scale;
+    trialInputs(model, data, rng, trial);
     ASSERT_EQ(solve(model, data), Status::Ok);
     const Vector ref = solveReference(model, data);
     EXPECT_LE(relErr(data.ydot, ref), 1e-12) << "trial " << trial;
+    if (!wide) continue;
+    const Vector first = data.ydot;
+    detail::useWideKernels(false);
+    ASSERT_EQ(solve(model, data), Status::Ok);
+    detail::useWideKernels(true);
+    for (int i = 0; i < N; ++i) ASSERT_EQ(data.ydot(i), first(i)) << "trial " << trial << " entry " << i;
   }
 }
 

@@ -147,6 +147,30 @@ TEST(Lie, OrthonormalizeProjectsOnSO3) {
   }
 }
 
+TEST(Lie, ReorthonormalizeMatchesThePolarFactorNearSO3AndFallsBackFarFromIt) {
+  std::mt19937 g(9);
+  for (double dev : {1e-15, 1e-12, 1e-8, 1e-3, 0.5}) {
+    std::normal_distribution<double> n(0.0, dev);
+    for (int i = 0; i < 50; ++i) {
+      const Matrix3 R = randomRotation(g);
+      Matrix3 P = R;
+      for (int k = 0; k < 9; ++k) P.data()[k] += n(g);
+      const Matrix3 Q = reorthonormalize(P);
+      // The nearest rotation (SVD polar factor): within rounding when the Newton step is taken
+      // (deviation^2 <= 1e-12 even at the 1e-6 switch), exactly it when the SVD is.
+      EXPECT_LE((Q - orthonormalize(P)).norm(), 1e-11) << "deviation " << dev;
+      EXPECT_LE((Q * Q.transpose() - Matrix3::Identity()).norm(), 1e-11) << "deviation " << dev;
+      EXPECT_NEAR(Q.determinant(), 1.0, 1e-11);
+    }
+  }
+  // A product of many rotations stays on SO(3) to rounding through repeated single steps.
+  Matrix3 R = Matrix3::Identity();
+  const Matrix3 S = expSO3(Vector3(0.01, -0.02, 0.03));
+  for (int k = 0; k < 100000; ++k) R = reorthonormalize(R * S);
+  EXPECT_LE((R.transpose() * R - Matrix3::Identity()).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LE((reorthonormalize(2.0 * Matrix3::Identity()) - Matrix3::Identity()).norm(), 1e-15);
+}
+
 TEST(Lie, SaturationPreservesDirection) {
   Vector6 x;
   x << 1.0, -4.0, 2.0, 0.5, 0.0, -1.0;

@@ -34,6 +34,12 @@ Vector3 logSO3(const Matrix3& R) noexcept;
 // Nearest rotation matrix (polar decomposition via SVD of a 3x3, allocation-free).
 Matrix3 orthonormalize(const Matrix3& R) noexcept;
 
+// The same for a matrix already orthonormal to rounding (a product of rotations, as in the
+// integration step): one Newton step of the polar iteration, R <- R (3 I - R^T R) / 2, which squares
+// the deviation |R^T R - I| (1e-16 -> 1e-32), instead of a 3x3 SVD every cycle. Deviations above 1e-6
+// (a matrix set from elsewhere) take orthonormalize().
+Matrix3 reorthonormalize(const Matrix3& R) noexcept;
+
 // Direction-preserving saturation Sat(x, s): if m = max_i |x_i| > s, x <- x * s / m. s <= 0 or a
 // non-finite x zeroes x. In place, on any contiguous vector (fixed or dynamic size, or a segment).
 void saturate(VectorRef x, double s) noexcept;
