@@ -19,9 +19,10 @@ void smallGemm(int m, int n, int k, const double* A, const double* B, Eigen::Ind
                Eigen::Index bOuter, double* C, Eigen::Index ldc, Accumulate op) noexcept;
 
 // The kernels exist twice: on two-lane vectors (SSE2 / NEON, always) and on four-lane AVX vectors
-// (x86-64 processors with AVX, detected at load time and then used by default). Both give
-// bit-identical results. useWideKernels(false) selects the two-lane ones (tests, comparisons); it
-// returns whether the wide ones are now in use. Not for the control cycle: set it at configuration.
+// (x86-64 processors with AVX, detected at load time and then used by default); the same switch selects
+// the AVX compilation of the tridiagonal QR (psd_solver.cpp). Both give bit-identical results.
+// useWideKernels(false) selects the two-lane ones (tests, comparisons); it returns whether the wide
+// ones are now in use. Not for the control cycle: set it at configuration.
 bool wideKernelsAvailable() noexcept;
 bool useWideKernels(bool on) noexcept;
 bool wideKernelsInUse() noexcept;
