@@ -1,4 +1,7 @@
-// Branch-free finiteness test for the control cycle's arrays.
+// Branch-free finiteness test for the control cycle's large arrays: the task outputs and the level
+// Jacobians, checked every cycle (task.cpp, hierarchy.cpp). The small fixed-size vectors and the Refs
+// elsewhere keep Eigen's allFinite(): at six entries the difference is nothing, and a Ref to a matrix
+// block is not contiguous.
 #pragma once
 #include <Eigen/Core>
 
