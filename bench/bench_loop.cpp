@@ -117,7 +117,8 @@ void BM_DaemonLoop(benchmark::State& state) {
   cc.auto_run = true;
   cc.require_supervisor = false;
   cc.navigation_timeout = 1.0;
-  DaemonCore core(cc, ctl, hw, alloc, act.controller, *io);
+  uvms::control::ControllerLayer layer(ctl);
+  DaemonCore core(cc, layer, hw, alloc, act.controller, *io);
   const auto rt = realtime();
   const Eigen::Quaterniond q0(ctl.startState().wTv.linear());
   for (auto _ : state) {

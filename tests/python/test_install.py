@@ -29,10 +29,17 @@ def test_cmake_install_puts_daemon_unit_and_configs_in_place(tmp_path):
     for f in ("uvmsd.yaml", "mission_single.yaml", "vehicle_single.yaml", "arm7.urdf"):
         assert (top / "etc" / "uvms" / f).is_file(), f"etc/uvms/{f} not installed"
     examples = top / "share" / "uvms" / "examples"
-    for f in ("uvmsd_single.yaml", "uvmsd_hil.yaml", "mission_single.yaml", "vehicle_single.yaml"):
+    for f in (
+        "uvmsd_single.yaml",
+        "uvmsd_hil.yaml",
+        "mission_single.yaml",
+        "vehicle_single.yaml",
+        "uvmsd_coop.yaml",
+        "agent_coop.yaml",
+    ):
         assert (examples / f).is_file(), f"examples/{f} not installed"
     # The installed set is self-contained: the installed binary validates the installed configuration.
-    for cfg in (top / "etc" / "uvms" / "uvmsd.yaml", examples / "uvmsd_hil.yaml"):
+    for cfg in (top / "etc" / "uvms" / "uvmsd.yaml", examples / "uvmsd_hil.yaml", examples / "uvmsd_coop.yaml"):
         r = subprocess.run([str(uvmsd), "--check-config", str(cfg)], capture_output=True, text=True)
         assert r.returncode == 0, r.stdout + r.stderr
         assert "OK" in r.stdout + r.stderr

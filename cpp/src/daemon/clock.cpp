@@ -15,6 +15,20 @@ std::int64_t monotonicNs() noexcept {
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return std::int64_t(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
+std::int64_t realtimeNs() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return std::int64_t(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+bool sleepUntilNs(clockid_t id, std::int64_t target, const Clock& c) noexcept {
+  timespec ts{};
+  ts.tv_sec = target / 1000000000LL;
+  ts.tv_nsec = target % 1000000000LL;
+  while (clock_nanosleep(id, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    if (c.stopped()) return false;
+  }
+  return !c.stopped();
+}
 std::int64_t toNs(double t) noexcept {
   return std::int64_t(std::llround(t * 1e9));
 }
@@ -37,14 +51,21 @@ double MonotonicClock::now() noexcept {
 
 bool MonotonicClock::sleepUntil(double t) noexcept {
   if (stopped()) return false;
-  const std::int64_t target = origin_ns_ + toNs(t);
-  timespec ts{};
-  ts.tv_sec = target / 1000000000LL;
-  ts.tv_nsec = target % 1000000000LL;
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-    if (stopped()) return false;
-  }
-  return !stopped();
+  return sleepUntilNs(CLOCK_MONOTONIC, origin_ns_ + toNs(t), *this);
+}
+
+UtcClock::UtcClock() noexcept {
+  constexpr std::int64_t kDayNs = 86400LL * 1000000000LL;
+  origin_ns_ = realtimeNs() / kDayNs * kDayNs;
+}
+
+double UtcClock::now() noexcept {
+  return double(realtimeNs() - origin_ns_) * 1e-9;
+}
+
+bool UtcClock::sleepUntil(double t) noexcept {
+  if (stopped()) return false;
+  return sleepUntilNs(CLOCK_REALTIME, origin_ns_ + toNs(t), *this);
 }
 
 double LockstepClock::now() noexcept {

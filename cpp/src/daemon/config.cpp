@@ -1,7 +1,11 @@
 #include "uvms/daemon/config.hpp"
 
+#include "uvms/coop/grasp.hpp"
+#include "uvms/model/lie.hpp"
+
 #include <yaml-cpp/yaml.h>
 
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -145,12 +149,99 @@ DriveGroupConfig readGroup(const Reader& r, const YAML::Node& n, const std::stri
   return g;
 }
 
+// Pose {position: [x, y, z] m, rpy_deg: [r, p, y]} (as the mission and scenario files write goals).
+Isometry readPose(const Reader& r, const YAML::Node& n, const std::string& ctx) {
+  r.allowOnly(n, ctx, {"position", "rpy_deg"});
+  double p[3] = {0, 0, 0}, a[3] = {0, 0, 0};
+  for (const char* k : {"position", "rpy_deg"}) {
+    const YAML::Node v = n[k];
+    if (!v) r.fail(Reader::join(ctx, k), "missing (required)");
+    if (!v.IsSequence() || v.size() != 3) r.fail(Reader::join(ctx, k), "must be a list of 3 numbers");
+    for (std::size_t i = 0; i < 3; ++i) {
+      const double x = r.number(v[i], Reader::join(ctx, k) + "[" + std::to_string(i) + "]");
+      (std::string(k) == "position" ? p : a)[i] = x;
+    }
+  }
+  const double deg = 3.14159265358979323846 / 180.0;
+  return makeTransform(Vector3(p[0], p[1], p[2]), Vector3(a[0], a[1], a[2]) * deg);
+}
+
+void readCooperation(const Reader& r, const YAML::Node& n, DaemonConfig& c) {
+  const std::string ctx = "cooperation";
+  r.allowOnly(n, ctx,
+              {"object", "law", "policy", "mu0", "mu_length_m", "output_scaling", "vehicle_velocity_max",
+               "grasp_yaw_deg", "goal", "partners", "exchange_timeout_s", "fade_time_s", "agreement_delay",
+               "position_period_s", "position_timeout_s"});
+  CooperationConfig& k = c.cooperation;
+  k.enabled = true;
+  k.object = r.string(n, ctx, "object", k.object);
+  for (char ch : k.object)
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_'))
+      r.fail(ctx + ".object", "letters, digits and '_' only (it names the channels COOP_<object>_*)");
+  try {
+    k.law = coop::parseLaw(r.string(n, ctx, "law", coop::lawName(k.law)));
+  } catch (const std::invalid_argument& e) {
+    r.fail(ctx + ".law", e.what());
+  }
+  try {
+    k.policy.kind = coop::parsePolicy(r.string(n, ctx, "policy", coop::policyName(k.policy.kind)));
+  } catch (const std::invalid_argument& e) {
+    r.fail(ctx + ".policy", e.what());
+  }
+  k.policy.mu0 = r.positive(n, ctx, "mu0", k.policy.mu0);
+  k.policy.mu_length_m = r.nonNegative(n, ctx, "mu_length_m", k.policy.mu_length_m);
+  k.output_scaling = r.boolean(n, ctx, "output_scaling", k.output_scaling);
+  if (const YAML::Node v = n["vehicle_velocity_max"]) {
+    if (!v.IsSequence() || v.size() != 6)
+      r.fail(ctx + ".vehicle_velocity_max", "must be a list of 6 numbers (m/s x3, rad/s x3)");
+    for (std::size_t i = 0; i < 6; ++i) {
+      const std::string key = ctx + ".vehicle_velocity_max[" + std::to_string(i) + "]";
+      const double x = r.number(v[i], key);
+      if (!(x > 0.0)) r.fail(key, "must be > 0");
+      k.vehicle_velocity_max[int(i)] = x;
+    }
+  }
+  k.grasp_yaw_deg = r.num(n, ctx, "grasp_yaw_deg", 0.0);
+  if (std::fabs(k.grasp_yaw_deg) > 360.0) r.fail(ctx + ".grasp_yaw_deg", "must be within [-360, 360]");
+  if (const YAML::Node g = n["goal"]) {
+    k.has_goal = true;
+    k.goal = readPose(r, g, ctx + ".goal");
+    if (k.goal.translation().norm() > c.core.max_position)
+      r.fail(ctx + ".goal.position", "farther than feedback.max_position_m from the origin");
+  }
+  const YAML::Node ps = n["partners"];
+  if (!ps || !ps.IsSequence() || ps.size() == 0)
+    r.fail(ctx + ".partners", "must be a non-empty list of the other agents' ids");
+  if (ps.size() + 1 > std::size_t(coop::kMaxAgents))
+    r.fail(ctx + ".partners", "at most " + std::to_string(coop::kMaxAgents - 1) + " partners");
+  std::set<int> ids{c.agent_id};
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const std::string key = ctx + ".partners[" + std::to_string(i) + "]";
+    const double v = r.number(ps[i], key);
+    if (v != std::floor(v) || v < 0 || v > 32767) r.fail(key, "must be an agent id in [0, 32767]");
+    if (!ids.insert(int(v)).second)
+      r.fail(key, "duplicate agent id " + std::to_string(int(v)) + " (or our own agent_id)");
+    k.partners.push_back(int(v));
+  }
+  k.exchange_timeout_s = r.positive(n, ctx, "exchange_timeout_s", k.exchange_timeout_s);
+  k.fade_time_s = r.positive(n, ctx, "fade_time_s", k.fade_time_s);
+  k.agreement_delay = r.integer(n, ctx, "agreement_delay", k.agreement_delay, 0, coop::kMaxAgreementDelay);
+  k.position_period_s = r.positive(n, ctx, "position_period_s", k.position_period_s);
+  k.position_timeout_s = r.positive(n, ctx, "position_timeout_s", k.position_timeout_s);
+  if (k.exchange_timeout_s < (k.agreement_delay + 1) * c.period())
+    r.fail(ctx + ".exchange_timeout_s",
+           "must cover agreement_delay + 1 control periods (" + Reader::fmt((k.agreement_delay + 1) * c.period()) +
+               " s)");
+  if (k.position_timeout_s <= k.position_period_s)
+    r.fail(ctx + ".position_timeout_s", "must exceed position_period_s");
+}
+
 DaemonConfig parse(const YAML::Node& root, const Reader& r) {
   DaemonConfig c;
   c.source = r.source;
   r.allowOnly(root, "",
               {"agent_id", "mission", "vehicle", "loop", "clock", "lcm", "can", "timeouts", "hold",
-               "feedback", "supervisor", "partners"});
+               "feedback", "supervisor", "partners", "cooperation"});
   c.agent_id = r.integer(root, "", "agent_id", 0, 0, 32767);
   c.mission_file = r.file(root, "", "mission", true);
   c.vehicle_file = r.file(root, "", "vehicle", false);
@@ -172,8 +263,10 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
     const std::string m = r.string(n, "clock", "mode", "monotonic");
     if (m == "lockstep")
       c.lockstep = true;
+    else if (m == "utc")
+      c.utc_clock = true;
     else if (m != "monotonic")
-      r.fail("clock.mode", "must be 'monotonic' or 'lockstep' (got '" + m + "')");
+      r.fail("clock.mode", "must be 'monotonic', 'utc' or 'lockstep' (got '" + m + "')");
   }
   if (const YAML::Node n = root["lcm"]) {
     r.allowOnly(n, "lcm", {"url", "status_rate_hz", "telemetry_rate_hz", "publish_tasks", "channels"});
@@ -307,6 +400,16 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
     }
   }
   c.core.num_partners = int(c.partners.size());
+  if (const YAML::Node n = root["cooperation"]) {
+    if (!c.partners.empty())
+      r.fail("partners",
+             "not used with cooperation: partner positions come over the exchange (cooperation.partners)");
+    readCooperation(r, n, c);
+    if (!c.lockstep && !c.utc_clock)
+      r.fail("clock.mode",
+             "cooperation needs a time base the vehicles share, so that their exchange slots line up: "
+             "'utc' (clocks disciplined before the dive) or 'lockstep' (hardware in the loop)");
+  }
   return c;
 }
 
@@ -332,6 +435,29 @@ DaemonConfig loadDaemonConfigString(const std::string& yaml, const std::string& 
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(source + ": (yaml): " + e.what());
   }
+}
+
+coop::AgentConfig agentConfig(const DaemonConfig& c) {
+  const CooperationConfig& k = c.cooperation;
+  coop::AgentConfig a;
+  a.mission_file = c.mission_file;
+  a.id = c.agent_id;
+  a.partners = k.partners;
+  a.object = k.object;
+  a.policy = k.policy;
+  a.law = k.law;
+  a.output_scaling = k.output_scaling;
+  a.vehicle_velocity_max = k.vehicle_velocity_max;
+  a.has_goal = k.has_goal;
+  a.goal = k.goal;
+  a.tool_to_object = coop::toolToObjectForGraspYaw(k.grasp_yaw_deg);
+  a.period = c.period();
+  a.agreement_delay = k.agreement_delay;
+  a.exchange_timeout = k.exchange_timeout_s;
+  a.transition_time = k.fade_time_s;
+  a.position_period = k.position_period_s;
+  a.position_timeout = k.position_timeout_s;
+  return a;
 }
 
 DaemonConfig loadDaemonConfig(const std::string& path) {

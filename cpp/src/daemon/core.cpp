@@ -66,11 +66,12 @@ void writePose(const Isometry& T, double* p, double* q) noexcept {
 }
 }  // namespace
 
-DaemonCore::DaemonCore(const CoreConfig& config, control::Controller& controller, Hardware& hardware,
+DaemonCore::DaemonCore(const CoreConfig& config, control::KinematicLayer& layer, Hardware& hardware,
                        const vehicle::AllocationModel& allocation,
                        const vehicle::VelocityControllerConfig& vcc, Handoff& handoff)
     : cfg_(config),
-      controller_(controller),
+      layer_(layer),
+      controller_(layer.controller()),
       hw_(hardware),
       allocation_(allocation),
       velocity_(vcc),
@@ -163,8 +164,10 @@ void DaemonCore::applySupervisor(const SupervisorSample& s, double t) noexcept {
                                     s.goal_orientation[3])
                      .normalized()
                      .toRotationMatrix();
-    controller_.setGoal(g);
+    layer_.setGoal(g);
   }
+  if (s.command == supervisor_command_t::SET_ACTION && s.action >= 0)
+    (void)layer_.setAction(s.action, t);
   switch (s.command) {
     case supervisor_command_t::RUN:
       run_requested_ = true;
@@ -182,7 +185,6 @@ void DaemonCore::applySupervisor(const SupervisorSample& s, double t) noexcept {
     default:
       break;
   }
-  (void)t;
 }
 
 void DaemonCore::drainInputs(double t) noexcept {
@@ -208,7 +210,7 @@ void DaemonCore::drainInputs(double t) noexcept {
       ++partners_fresh_;
     }
   }
-  if (cfg_.num_partners > 0) (void)controller_.setPartnerPositions(partner_pos_, partners_fresh_);
+  if (cfg_.num_partners > 0) (void)layer_.setPartnerPositions(partner_pos_, partners_fresh_);
   nav_fresh_ = have_nav_ && (t - nav_.t_rx) <= cfg_.navigation_timeout;
   if (nav_fresh_) {
     state_.wTv.translation() = Vector3(nav_.position[0], nav_.position[1], nav_.position[2]);
@@ -369,19 +371,31 @@ Status DaemonCore::cycle(double t) noexcept {
   cmd_.fault_reset = false;
   for (int i = 0; i < kMaxJoints; ++i) cmd_.qdot[i] = 0.0;
   if (mode_ == Mode::Run) {
-    controller_status_ = controller_.update(t, state_, ydot_);
+    controller_status_ = layer_.command(t, state_, ydot_);
     setFault(fault_report_t::CONTROLLER_ERROR, controller_status_ != Status::Ok, t, 0,
              std::int32_t(controller_status_));
     if (controller_status_ == Status::Ok && ydot_.allFinite()) {
+      const bool hold_object = layer_.status().hold_object;
+      if (hold_object && !object_hold_ && have_nav_) {
+        hold_pose_ = state_.wTv;  // the cooperation faded out: hold the vehicle where it is
+        hold_pose_valid_ = true;
+      }
+      object_hold_ = hold_object;
       for (int i = 0; i < nq_; ++i) cmd_.qdot[i] = ydot_[i];
-      nu_ref_ = ydot_.segment<6>(nq_);
+      if (object_hold_)
+        holdLaw();  // the layer's output is zero: keep the vehicle (and so the object) in place
+      else
+        nu_ref_ = ydot_.segment<6>(nq_);
     } else {
       note(controller_status_ == Status::Ok ? Status::NonFiniteInput : controller_status_);
       enterHold(HoldReason::ControllerError);
       mode_ = Mode::Hold;
+      object_hold_ = false;
       holdLaw();
     }
   } else {
+    layer_.idle(t);
+    object_hold_ = false;
     holdLaw();
   }
   if (mode_ == Mode::Fault && reset_requested_) cmd_.fault_reset = true;
@@ -460,6 +474,15 @@ void DaemonCore::publish(double t) noexcept {
   s.navigation_age = have_nav_ ? t - nav_.t_rx : -1.0;
   s.supervisor_age = have_supervisor_ ? t - supervisor_rx_ : -1.0;
   s.bus = fb_.bus;
+  const control::LayerStatus& ls = layer_.status();
+  for (int i = 0; i < 6; ++i) s.tool_twist[i] = mode_ == Mode::Run ? ls.object_twist[i] : 0.0;
+  s.coop_mode = ls.mode;
+  s.coop_partners = std::int16_t(ls.partners);
+  s.coop_partners_fresh = std::int16_t(ls.partners_fresh);
+  s.coop_silent_partner = std::int16_t(ls.silent_partner);
+  s.coop_silent_age = ls.silent_age;
+  s.coop_fade = ls.fade;
+  s.exchange_dropped = ls.link_dropped;
   if (!io_.cycles.push(s)) ++telemetry_dropped_;
 }
 

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "uvms/coop/agent_layer.hpp"
 #include "uvms/daemon/canopen_hardware.hpp"
 
 namespace uvms::daemon {
@@ -42,35 +43,59 @@ void checkDrives(const DaemonConfig& c, const UvmsModel& model, const vehicle::T
 
 std::string checkConfiguration(const std::string& path) {
   const DaemonConfig c = loadDaemonConfig(path);
-  control::Controller ctl(c.mission_file);
+  std::unique_ptr<coop::CoopAgent> agent;
+  std::unique_ptr<control::Controller> own;
+  if (c.cooperation.enabled)
+    agent = std::make_unique<coop::CoopAgent>(agentConfig(c));
+  else
+    own = std::make_unique<control::Controller>(c.mission_file);
+  const control::Controller& ctl = agent ? agent->controller() : *own;
   const vehicle::VehicleActuationConfig act = loadActuation(vehicleFile(c, ctl));
   const vehicle::AllocationModel alloc(act.layout);
   checkDrives(c, ctl.model(), act.layout);
   std::ostringstream o;
   o << path << ": OK: agent " << c.agent_id << ", " << c.rate_hz << " Hz, "
-    << (c.lockstep ? "lockstep" : "monotonic") << " clock, " << ctl.model().nq() << " joints on "
+    << (c.lockstep ? "lockstep" : c.utc_clock ? "utc" : "monotonic") << " clock, " << ctl.model().nq() << " joints on "
     << c.can.arm.bus << ", " << act.layout.thrusters.size() << " thrusters on " << c.can.thrusters.bus << ", "
     << ctl.numTasks() << " tasks, " << ctl.numActions() << " actions, LCM " << c.lcm.url;
+  if (agent) {
+    const coop::AgentConfig& a = agent->config();
+    o << ", cooperating on " << a.object << " with " << a.partners.size() << " partner(s), law "
+      << coop::lawName(a.law) << ", policy " << coop::policyName(a.policy.kind);
+  }
   return o.str();
 }
 
 Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(config), opt_(options) {
   if (!opt_.lcm_override.empty()) cfg_.lcm.url = opt_.lcm_override;
   if (opt_.lockstep >= 0) cfg_.lockstep = opt_.lockstep == 1;
-  controller_ = std::make_unique<control::Controller>(cfg_.mission_file);
-  actuation_ = loadActuation(vehicleFile(cfg_, *controller_));
+  if (opt_.lockstep == 0) cfg_.utc_clock = false;
+  if (cfg_.cooperation.enabled && !cfg_.lockstep && !cfg_.utc_clock)
+    throw std::invalid_argument(cfg_.source +
+                                ": clock.mode: --monotonic: cooperation needs the shared utc or lockstep clock");
+  if (cfg_.cooperation.enabled) {
+    agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_));
+    exchange_link_ = std::make_unique<HandoffLink>(handoff_);
+    layer_ = std::make_unique<coop::AgentLayer>(*agent_, *exchange_link_);
+  } else {
+    controller_ = std::make_unique<control::Controller>(cfg_.mission_file);
+    layer_ = std::make_unique<control::ControllerLayer>(*controller_);
+  }
+  const control::Controller& ctl = layer_->controller();
+  actuation_ = loadActuation(vehicleFile(cfg_, ctl));
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
-  checkDrives(cfg_, controller_->model(), actuation_.layout);
-  hardware_ =
-      std::make_unique<CanopenHardware>(cfg_, controller_->model(), actuation_.layout, opt_.bus_override);
+  checkDrives(cfg_, ctl.model(), actuation_.layout);
+  hardware_ = std::make_unique<CanopenHardware>(cfg_, ctl.model(), actuation_.layout, opt_.bus_override);
   if (cfg_.lockstep) {
     auto c = std::make_unique<LockstepClock>();
     lockstep_ = c.get();
     clock_ = std::move(c);
+  } else if (cfg_.utc_clock) {
+    clock_ = std::make_unique<UtcClock>();
   } else {
     clock_ = std::make_unique<MonotonicClock>();
   }
-  core_ = std::make_unique<DaemonCore>(cfg_.core, *controller_, *hardware_, *allocation_,
+  core_ = std::make_unique<DaemonCore>(cfg_.core, *layer_, *hardware_, *allocation_,
                                        actuation_.controller, handoff_);
 }
 
@@ -101,7 +126,7 @@ int Daemon::run() {
   info.realtime_sched = rt_.sched_fifo;
   info.memory_locked = rt_.memory_locked;
   try {
-    io_ = std::make_unique<LcmIo>(cfg_, handoff_, *clock_, lockstep_, *controller_, info);
+    io_ = std::make_unique<LcmIo>(cfg_, handoff_, *clock_, lockstep_, layer_->controller(), info);
     io_->start();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "uvmsd: %s\n", e.what());
@@ -115,7 +140,9 @@ int Daemon::run() {
 }
 
 void Daemon::controlThread() {
-  FixedRateLoop loop(*clock_, cfg_.period());
+  // A cooperating daemon runs its cycles on the shared grid k * period: the exchange slot of a cycle is
+  // then the same number on every vehicle.
+  FixedRateLoop loop(*clock_, cfg_.period(), cfg_.cooperation.enabled);
   hardware_->start(clock_->now());
   Mode last_mode = Mode::Stopped;
   std::int32_t last_faults = 0;

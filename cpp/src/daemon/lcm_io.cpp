@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <lcm/lcm-cpp.hpp>
 #include <stdexcept>
 #include <uvms_msgs/action_state_t.hpp>
@@ -66,6 +67,10 @@ LcmIo::LcmIo(const DaemonConfig& config, Handoff& handoff, Clock& clock, Lockste
   lcm_->subscribe(ch.navigation, &RawHandler::handle, h);
   if (lockstep_) lcm_->subscribe(ch.clock, &RawHandler::handle, h);
   for (const PartnerConfig& p : cfg_.partners) lcm_->subscribe(p.channel, &RawHandler::handle, h);
+  if (cfg_.cooperation.enabled) {
+    exchange_prefix_ = "COOP_" + cfg_.cooperation.object + "_";
+    lcm_->subscribe(exchange_prefix_ + ".*", &RawHandler::handle, h);
+  }
   handler_ = h;
   for (int i = 0; i < controller_.numTasks(); ++i) {
     task_names_.push_back(controller_.task(i).name());
@@ -141,6 +146,19 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
   counters_.received.fetch_add(1);
   const LcmChannels& ch = cfg_.lcm.channels;
   const int len = size > std::size_t(1 << 30) ? -1 : int(size);
+  if (!exchange_prefix_.empty() && channel.compare(0, exchange_prefix_.size(), exchange_prefix_) == 0) {
+    // Bytes only: the agent's Exchange decodes and validates them in the control thread.
+    if (len < 0 || len > coop::kMaxMessageBytes || channel.size() >= sizeof(exchange_rec_.channel))
+      return reject(channel, "exchange message too large or channel name too long");
+    std::memcpy(exchange_rec_.channel, channel.c_str(), channel.size() + 1);
+    if (len > 0) std::memcpy(exchange_rec_.data, data, std::size_t(len));
+    exchange_rec_.size = len;
+    if (io_.exchange_in.push(exchange_rec_))
+      counters_.exchange_in.fetch_add(1);
+    else
+      counters_.exchange_dropped.fetch_add(1);
+    return;
+  }
   if (channel == ch.navigation) {
     uvms_msgs::navigation_t m;
     if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode navigation_t");
@@ -175,8 +193,13 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
       return reject(channel, "cannot decode supervisor_command_t");
     if (m.agent_id != cfg_.agent_id && m.agent_id != -1) return reject(channel, "command for another agent");
     if (m.command < uvms_msgs::supervisor_command_t::NONE ||
-        m.command > uvms_msgs::supervisor_command_t::SHUTDOWN)
+        m.command > uvms_msgs::supervisor_command_t::SET_ACTION)
       return reject(channel, "unknown command");
+    int action = -1;
+    if (m.command == uvms_msgs::supervisor_command_t::SET_ACTION) {
+      action = controller_.actionIndex(m.action);
+      if (action < 0) return reject(channel, "SET_ACTION names no action of the mission");
+    }
     if (m.has_goal && (!finiteArr(m.goal.position, 3) || !unitQuaternion(m.goal.orientation)))
       return reject(channel, "invalid goal");
     SupervisorSample s;
@@ -184,6 +207,7 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
     s.seq = m.seq;
     s.command = m.command;
     s.has_goal = m.has_goal;
+    s.action = std::int16_t(action);
     for (int i = 0; i < 3; ++i) s.goal_position[i] = m.goal.position[i];
     for (int i = 0; i < 4; ++i) s.goal_orientation[i] = m.goal.orientation[i];
     if (!io_.supervisor.push(s)) counters_.rejected.fetch_add(1);
@@ -226,6 +250,13 @@ void LcmIo::flushOutgoing() {
   LockstepAck acks[64];
   int n_acks = 0;
   while (n_acks < 64 && io_.acks.pop(acks[n_acks])) ++n_acks;
+  // Exchange messages of the cycles acknowledged above go out before those acks: in lockstep a partner
+  // then has this cycle's proposal in its socket before the simulator's next tick.
+  while (io_.exchange_out.pop(exchange_rec_)) {
+    exchange_rec_.channel[sizeof(exchange_rec_.channel) - 1] = '\0';
+    lcm_->publish(exchange_rec_.channel, exchange_rec_.data, unsigned(exchange_rec_.size));
+    counters_.exchange_out.fetch_add(1);
+  }
   FaultEvent e;
   while (io_.faults.pop(e)) publishFault(e);
   CycleSample* s = &last_sample_;
@@ -322,7 +353,7 @@ void LcmIo::publishCycle(const CycleSample& s) {
   setPose(v.vehicle_pose, s.vehicle_position, s.vehicle_orientation);
   for (int i = 0; i < 6; ++i) v.vehicle_velocity[i] = s.vehicle_velocity_cmd[i];
   setPose(v.tool_pose, s.tool_position, s.tool_orientation);
-  for (int i = 0; i < 6; ++i) v.tool_twist[i] = 0.0;
+  for (int i = 0; i < 6; ++i) v.tool_twist[i] = s.tool_twist[i];
   v.n_tool_estimates = 0;
   for (int i = 0; i < 3; ++i) {
     v.goal_position_error[i] = s.goal_position_error[i];
@@ -414,6 +445,18 @@ void LcmIo::publishStatus(const CycleSample& s) {
   m.action = (s.action >= 0 && std::size_t(s.action) < action_names_.size())
                  ? action_names_[std::size_t(s.action)]
                  : "";
+  m.coop_mode = s.coop_mode ? s.coop_mode : "";
+  m.coop_reason = "";
+  if (s.coop_silent_partner >= 0) {
+    char why[96];
+    std::snprintf(why, sizeof(why), "partner %d silent for %.2f s", int(s.coop_silent_partner),
+                  s.coop_silent_age);
+    m.coop_reason = why;
+  }
+  m.coop_partners = s.coop_partners;
+  m.coop_partners_fresh = s.coop_partners_fresh;
+  m.coop_fade = s.coop_fade;
+  m.exchange_dropped = counters_.exchange_dropped.load() + std::int64_t(s.exchange_dropped);
   lcm_->publish(cfg_.lcm.channels.status, &m);
   counters_.published.fetch_add(1);
 }

@@ -145,3 +145,96 @@ TEST(DaemonConfig, MissingSectionsAndBadFiles) {
         << e.what();
   }
 }
+
+// ---- cooperation: section ----
+
+namespace {
+std::string shippedCoop() {
+  std::ifstream f(kConfig + "/uvmsd_coop.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+void expectCoopError(const std::string& pattern, const std::string& replacement, const std::string& key,
+                     const std::string& problem) {
+  const std::string text = std::regex_replace(shippedCoop(), std::regex(pattern), replacement,
+                                              std::regex_constants::format_first_only);
+  ASSERT_NE(text, shippedCoop()) << "pattern not found: " << pattern;
+  try {
+    loadDaemonConfigString(text, "coop.yaml", kConfig);
+    FAIL() << "accepted: " << pattern << " -> " << replacement;
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("coop.yaml: "), std::string::npos) << m;
+    EXPECT_NE(m.find(key), std::string::npos) << m;
+    EXPECT_NE(m.find(problem), std::string::npos) << m;
+  }
+}
+}  // namespace
+
+TEST(DaemonConfig, CooperationSectionLoadsIntoTheAgentConfiguration) {
+  const DaemonConfig c = loadDaemonConfig(kConfig + "/uvmsd_coop.yaml");
+  ASSERT_TRUE(c.cooperation.enabled);
+  EXPECT_EQ(c.cooperation.object, "BAR");
+  EXPECT_EQ(c.cooperation.partners, std::vector<int>({2}));
+  EXPECT_EQ(c.cooperation.agreement_delay, 1);
+  EXPECT_TRUE(c.cooperation.has_goal);
+  EXPECT_NEAR(c.cooperation.goal.translation().x(), 8.0, 1e-12);
+  const uvms::coop::AgentConfig a = agentConfig(c);
+  EXPECT_EQ(a.id, 1);
+  EXPECT_EQ(a.partners, std::vector<int>({2}));
+  EXPECT_DOUBLE_EQ(a.period, 0.01);
+  EXPECT_EQ(a.agreement_delay, 1);
+  EXPECT_DOUBLE_EQ(a.exchange_timeout, 0.5);
+  EXPECT_EQ(a.policy.kind, uvms::coop::PolicyKind::Weighted);
+  EXPECT_NE(a.mission_file.find("agent_coop.yaml"), std::string::npos);
+  // The single-vehicle configurations have no cooperation.
+  EXPECT_FALSE(loadDaemonConfig(kConfig + "/uvmsd_single.yaml").cooperation.enabled);
+}
+
+TEST(DaemonConfig, CheckConfigurationBuildsTheCooperativeAgent) {
+  const std::string s = checkConfiguration(kConfig + "/uvmsd_coop.yaml");
+  EXPECT_NE(s.find("OK"), std::string::npos) << s;
+  EXPECT_NE(s.find("cooperating on BAR with 1 partner"), std::string::npos) << s;
+}
+
+TEST(DaemonConfig, CooperationErrorsNameTheKey) {
+  expectCoopError("  law: paper ", "  law: hybrid ", "cooperation.law", "hybrid");
+  expectCoopError("  policy: weighted ", "  policy: median ", "cooperation.policy", "median");
+  expectCoopError("  partners: \\[2\\]", "  partners: []", "cooperation.partners", "non-empty");
+  expectCoopError("  partners: \\[2\\]", "  partners: [1]", "cooperation.partners[0]", "own agent_id");
+  expectCoopError("  partners: \\[2\\]", "  partners: [2, 2]", "cooperation.partners[1]", "duplicate");
+  expectCoopError("  partners: \\[2\\]", "  partners: [2, 3, 4, 5, 6, 7, 8, 9]", "cooperation.partners",
+                  "at most 7");
+  expectCoopError("  exchange_timeout_s: 0.5 ", "  exchange_timeout_s: 0.01 ", "cooperation.exchange_timeout_s",
+                  "agreement_delay + 1");
+  expectCoopError("  agreement_delay: 1 ", "  agreement_delay: 9 ", "cooperation.agreement_delay", "must be in");
+  expectCoopError("  mu0: 1.0e-3 ", "  mu0: -1 ", "cooperation.mu0", "> 0");
+  expectCoopError("  object: BAR ", "  object: B-R ", "cooperation.object", "letters, digits");
+  expectCoopError("  fade_time_s: 1.0 ", "  fade_time_s: .nan ", "cooperation.fade_time_s", "finite");
+  expectCoopError("rpy_deg: \\[30.0, 0.0, 0.0\\]\\}", "rpy_deg: [30.0, 0.0]}", "cooperation.goal.rpy_deg",
+                  "3 numbers");
+  expectCoopError("position: \\[8.0, 5.0, 1.0\\]", "position: [8.0e300, 5.0, 1.0]", "cooperation.goal.position",
+                  "max_position_m");
+  expectCoopError("  grasp_yaw_deg: 0.0 ", "  grasp_yaw_deg: 0.0 \n  gasp_yaw_deg: 0.0 ", "gasp_yaw_deg",
+                  "unknown key");
+  expectCoopError("(\ncooperation:)", "\npartners: [{agent_id: 2, channel: UVMS_STATE_2}]$1", "partners",
+                  "not used with cooperation");
+}
+
+TEST(DaemonConfig, MorePartnersThanVehicleDistanceSlotsIsAnError) {
+  // config/agent_coop.yaml's vehicle-distance task has two partner slots.
+  std::string text = std::regex_replace(shippedCoop(), std::regex("  partners: \\[2\\]"), "  partners: [2, 3, 4]",
+                                        std::regex_constants::format_first_only);
+  const std::string path = uvms::testing::tempPath("uvmsd_coop_4.yaml");
+  {
+    std::ofstream f(path);
+    f << std::regex_replace(text, std::regex("mission: agent_coop.yaml"), "mission: " + kConfig + "/agent_coop.yaml");
+  }
+  try {
+    checkConfiguration(path);
+    FAIL() << "4 vehicles accepted with 2 vehicle-distance slots";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("partners"), std::string::npos) << e.what();
+  }
+}

@@ -41,7 +41,7 @@ class Core : public ::testing::Test {
     cfg.supervisor_timeout = 2.0;
     hw.setJoints(ctl.startState().q.data());
     pose = ctl.startState().wTv;
-    core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+    core = std::make_unique<DaemonCore>(cfg, layer, hw, alloc, act.controller, *io);
     faults.reserve(100000);  // the test's own bookkeeping must not allocate inside counted sections
   }
 
@@ -111,6 +111,7 @@ class Core : public ::testing::Test {
   }
 
   control::Controller ctl;
+  control::ControllerLayer layer{ctl};
   vehicle::VehicleActuationConfig act;
   vehicle::AllocationModel alloc;
   std::unique_ptr<Handoff> io;
@@ -152,7 +153,7 @@ TEST_F(Core, InitHoldRunSequence) {
 
 TEST_F(Core, StartupTimeoutIsAFault) {
   cfg.startup_timeout = 0.1;
-  core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+  core = std::make_unique<DaemonCore>(cfg, layer, hw, alloc, act.controller, *io);
   hw.ready_after = 100.0;
   steps(20);
   EXPECT_EQ(core->mode(), Mode::Fault);
@@ -359,7 +360,7 @@ TEST_F(Core, OverrunInTheRealCycleKeepsTheSchedule) {
 TEST_F(Core, PartnerPositionsReachTheController) {
   cfg.num_partners = 2;
   cfg.partner_timeout = 0.5;
-  core = std::make_unique<DaemonCore>(cfg, ctl, hw, alloc, act.controller, *io);
+  core = std::make_unique<DaemonCore>(cfg, layer, hw, alloc, act.controller, *io);
   PartnerSample p;
   p.t_rx = t;
   p.index = 1;
@@ -372,6 +373,22 @@ TEST_F(Core, PartnerPositionsReachTheController) {
   steps(60);  // older than the timeout: no longer used
   EXPECT_EQ(core->partnersFresh(), 0);
   EXPECT_EQ(ctl.context().num_partners, 0);
+}
+
+TEST_F(Core, SetActionSwitchesTheMissionPhase) {
+  toRun();
+  const int positioning = ctl.actionIndex("POSITIONING");
+  ASSERT_GE(positioning, 0);
+  ASSERT_NE(ctl.currentAction(), positioning);
+  SupervisorSample s;
+  s.t_rx = t;
+  s.command = supervisor_command_t::SET_ACTION;
+  s.action = std::int16_t(positioning);
+  ASSERT_TRUE(io->supervisor.push(s));
+  step();
+  EXPECT_EQ(ctl.currentAction(), positioning);
+  EXPECT_EQ(core->mode(), Mode::Run);
+  EXPECT_TRUE(ctl.inTransition());  // with the configured transition, not a jump
 }
 
 TEST_F(Core, CycleDoesNotAllocate) {

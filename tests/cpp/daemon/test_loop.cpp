@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <thread>
 #include <vector>
 
@@ -179,4 +180,31 @@ TEST(Realtime, ReportsWhatItGot) {
     sp.sched_priority = 0;
     pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);  // back to normal for the other tests
   }
+}
+
+TEST(FixedRateLoop, OnTheGridTheFirstDeadlineIsAMultipleOfThePeriod) {
+  ManualClock clock;
+  clock.set(12.3456);
+  FixedRateLoop loop(clock, 0.01, true);
+  double first = -1.0;
+  ASSERT_TRUE(loop.step([&](double t, std::int64_t) { first = t; }));
+  EXPECT_NEAR(first, 12.35, 1e-12);
+  ASSERT_TRUE(loop.step([&](double t, std::int64_t) { first = t; }));
+  EXPECT_NEAR(first, 12.36, 1e-12);
+  ManualClock exact;
+  exact.set(0.02);
+  FixedRateLoop on(exact, 0.01, true);
+  ASSERT_TRUE(on.step([&](double t, std::int64_t) { first = t; }));
+  EXPECT_NEAR(first, 0.02, 1e-12);  // already on the grid: no period lost
+}
+
+TEST(UtcClock, CountsFromTodaysUtcMidnight) {
+  UtcClock c;
+  const double t = c.now();
+  EXPECT_GE(t, 0.0);
+  EXPECT_LT(t, 86400.0 + 1.0);
+  EXPECT_EQ(c.originNs() % (86400LL * 1000000000LL), 0);
+  const std::time_t wall = std::time(nullptr);
+  EXPECT_NEAR(double(c.originNs()) * 1e-9 + t, double(wall), 2.0);  // the same clock as time()
+  EXPECT_TRUE(c.sleepUntil(c.now() - 1.0));                         // a past deadline returns at once
 }

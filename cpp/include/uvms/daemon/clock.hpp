@@ -1,6 +1,10 @@
 // Injected clocks for the daemon's control loop. Everything in the cycle takes time from a Clock, never
 // from the wall clock directly, so tests and hardware-in-the-loop runs are deterministic:
 //   MonotonicClock  CLOCK_MONOTONIC, sleepUntil() = clock_nanosleep(TIMER_ABSTIME): the vehicle.
+//   UtcClock        CLOCK_REALTIME since the UTC midnight that began the day of start-up: a time base the
+//                   vehicles of a cooperating team share (clocks disciplined by PTP/GPS before the
+//                   dive, slewed, never stepped during a mission), so their cycles and exchange slots
+//                   line up; sleepUntil() = clock_nanosleep(CLOCK_REALTIME, TIMER_ABSTIME).
 //   LockstepClock   time is advanced by an external simulator (advanceTo() from the LCM I/O thread);
 //                   sleepUntil() blocks on a futex until the simulator's time reaches the deadline.
 //   ManualClock     single-threaded virtual time for unit tests: sleepUntil() jumps to the deadline,
@@ -31,6 +35,17 @@ class Clock {
 class MonotonicClock final : public Clock {
  public:
   MonotonicClock() noexcept;  // origin = now
+  double now() noexcept override;
+  bool sleepUntil(double t) noexcept override;
+  std::int64_t originNs() const noexcept { return origin_ns_; }
+
+ private:
+  std::int64_t origin_ns_;
+};
+
+class UtcClock final : public Clock {
+ public:
+  UtcClock() noexcept;  // origin = 00:00 UTC of today
   double now() noexcept override;
   bool sleepUntil(double t) noexcept override;
   std::int64_t originNs() const noexcept { return origin_ns_; }

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "uvms/coop/agent.hpp"
 #include "uvms/daemon/core.hpp"
 #include "uvms/daemon/loop.hpp"
 
@@ -64,6 +65,30 @@ struct PartnerConfig {
   std::string channel;
 };
 
+// The vehicle as one agent of a cooperating team (paper section IV; algorithm.md 8): the mission file is
+// then the agent's controller YAML (config/agent_coop.yaml) and the kinematic layer is the cooperative
+// agent, exchanging on the daemon's LCM (channels COOP_<object>_*).
+struct CooperationConfig {
+  bool enabled = false;
+  std::string object = "OBJ";
+  coop::Law law = coop::Law::Paper;
+  coop::PolicyParams policy;
+  bool output_scaling = true;
+  Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
+  double grasp_yaw_deg = 0.0;  // this vehicle's grasp: the object rotated by this about its z axis
+  bool has_goal = false;       // object goal; default: the mission's goal
+  Isometry goal = Isometry::Identity();
+  std::vector<int> partners;  // the other agents' ids
+  double exchange_timeout_s = 0.5;
+  double fade_time_s = 1.0;
+  int agreement_delay = 1;
+  double position_period_s = 1.0;
+  double position_timeout_s = 5.0;
+};
+
+// The agent configuration of a cooperating daemon (mission file, id, period and the section above).
+coop::AgentConfig agentConfig(const struct DaemonConfig& c);
+
 struct DaemonConfig {
   std::string source;  // the configuration file
   int agent_id = 0;
@@ -71,11 +96,13 @@ struct DaemonConfig {
   std::string vehicle_file;  // absolute (thrusters + velocity controller); default: the mission's vehicle
   double rate_hz = 100.0;
   RealtimeRequest realtime;
-  bool lockstep = false;  // clock.mode: lockstep (HIL) or monotonic (vehicle)
+  bool lockstep = false;   // clock.mode: lockstep (HIL), monotonic (vehicle) or utc (cooperating vehicles)
+  bool utc_clock = false;  // clock.mode utc: UtcClock, a time base shared by the vehicles
   LcmConfig lcm;
   CanConfig can;
   CoreConfig core;                      // timeouts, hold gains, feedback ranges, auto_run
-  std::vector<PartnerConfig> partners;  // at most kMaxPartnerAgents
+  std::vector<PartnerConfig> partners;  // at most kMaxPartnerAgents (single vehicle: vehicle_state_t)
+  CooperationConfig cooperation;
   double period() const noexcept { return 1.0 / rate_hz; }
 };
 

@@ -4,9 +4,10 @@
 //            2. hardware.read(): joint positions, drive health, bus counters;
 //            3. safety: drive faults (heartbeat lost, EMCY, CiA 402 fault) latch FAULT; stale navigation,
 //               silent supervisor, invalid feedback and controller errors give HOLD while they last;
-//            4. RUN: the kinematic controller (control::Controller, the mission's iCAT hierarchy) gives
-//               ydot = [qdot; nu; omega]; HOLD/FAULT: qdot = 0 and the vehicle reference comes from a
-//               pose-hold law around the pose captured when the hold began;
+//            4. RUN: the kinematic layer (control::KinematicLayer: the mission's iCAT controller, or the
+//               cooperative agent) gives ydot = [qdot; nu; omega]; HOLD/FAULT, and the cooperative
+//               agent's object hold: qdot = 0 and the vehicle reference comes from a pose-hold law
+//               around the pose captured when the hold began;
 //            5. vehicle layer: body-velocity PI controller -> wrench -> thruster allocation -> speeds;
 //            6. hardware.write() (RPDOs + SYNC) and the cycle's telemetry/fault records to the I/O thread.
 // Mode machine: INIT (drives starting) -> HOLD -> RUN on a supervisor RUN command; back to HOLD on a
@@ -17,7 +18,7 @@
 #include <memory>
 #include <string>
 
-#include "uvms/control/controller.hpp"
+#include "uvms/control/kinematic_layer.hpp"
 #include "uvms/core/status.hpp"
 #include "uvms/core/types.hpp"
 #include "uvms/daemon/handoff.hpp"
@@ -67,9 +68,9 @@ struct CoreConfig {
 
 class DaemonCore {
  public:
-  // The controller, hardware and handoff must outlive the core. numJoints() of the hardware must equal
+  // The layer, hardware and handoff must outlive the core. numJoints() of the hardware must equal
   // the controller's joint count and numThrusters() the allocation size (std::invalid_argument).
-  DaemonCore(const CoreConfig& config, control::Controller& controller, Hardware& hardware,
+  DaemonCore(const CoreConfig& config, control::KinematicLayer& layer, Hardware& hardware,
              const vehicle::AllocationModel& allocation, const vehicle::VelocityControllerConfig& vcc,
              Handoff& handoff);
 
@@ -116,7 +117,8 @@ class DaemonCore {
   void publish(double t) noexcept;
 
   CoreConfig cfg_;
-  control::Controller& controller_;
+  control::KinematicLayer& layer_;
+  const control::Controller& controller_;  // = layer_.controller() (model, tasks, telemetry)
   Hardware& hw_;
   const vehicle::AllocationModel& allocation_;
   vehicle::VelocityController velocity_;
@@ -146,6 +148,7 @@ class DaemonCore {
   double supervisor_rx_ = 0.0;
   Isometry hold_pose_ = Isometry::Identity();
   bool hold_pose_valid_ = false;
+  bool object_hold_ = false;  // the kinematic layer holds the object (pose hold of the vehicle)
   Vector6 nu_meas_ = Vector6::Zero(), nu_ref_ = Vector6::Zero(), tau_ = Vector6::Zero();
   bool saturated_ = false;
   Status controller_status_ = Status::Ok;

@@ -1,4 +1,5 @@
-// uvmsd assembled from its configuration: the mission controller, the vehicle actuation (velocity
+// uvmsd assembled from its configuration: the kinematic layer (the mission controller, or the cooperative
+// agent when the configuration has a `cooperation:` section), the vehicle actuation (velocity
 // controller, thruster allocation), the CANopen hardware, the clock (monotonic or lockstep), the LCM I/O
 // thread and the real-time control thread running DaemonCore::cycle on a FixedRateLoop.
 #pragma once
@@ -8,9 +9,12 @@
 #include <string>
 
 #include "uvms/control/controller.hpp"
+#include "uvms/control/kinematic_layer.hpp"
+#include "uvms/coop/agent.hpp"
 #include "uvms/daemon/clock.hpp"
 #include "uvms/daemon/config.hpp"
 #include "uvms/daemon/core.hpp"
+#include "uvms/daemon/handoff_link.hpp"
 #include "uvms/daemon/hardware.hpp"
 #include "uvms/daemon/lcm_io.hpp"
 #include "uvms/daemon/loop.hpp"
@@ -55,13 +59,18 @@ class Daemon {
 
   DaemonConfig cfg_;
   DaemonOptions opt_;
+  Handoff handoff_;
+  // The kinematic layer: the mission controller of a single vehicle, or the cooperative agent (which
+  // owns its controller) with its exchange over the hand-off queues.
   std::unique_ptr<control::Controller> controller_;
+  std::unique_ptr<coop::CoopAgent> agent_;
+  std::unique_ptr<HandoffLink> exchange_link_;
+  std::unique_ptr<control::KinematicLayer> layer_;
   vehicle::VehicleActuationConfig actuation_;
   std::unique_ptr<vehicle::AllocationModel> allocation_;
   std::unique_ptr<Hardware> hardware_;
   std::unique_ptr<Clock> clock_;
   LockstepClock* lockstep_ = nullptr;
-  Handoff handoff_;
   std::unique_ptr<DaemonCore> core_;
   std::unique_ptr<LcmIo> io_;
   std::atomic<bool> stop_{false};

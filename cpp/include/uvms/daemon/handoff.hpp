@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 
+#include "uvms/coop/messages.hpp"
 #include "uvms/daemon/hardware.hpp"
 #include "uvms/daemon/spsc_queue.hpp"
 
@@ -26,6 +27,7 @@ struct SupervisorSample {
   std::int64_t seq = 0;
   std::int8_t command = 0;  // supervisor_command_t constants
   bool has_goal = false;
+  std::int16_t action = -1;  // SET_ACTION: index of the controller's action (resolved by the I/O thread)
   double goal_position[3] = {};
   double goal_orientation[4] = {1, 0, 0, 0};
 };
@@ -36,6 +38,14 @@ struct PartnerSample {
   double t_rx = 0.0;
   int index = 0;            // position in DaemonConfig::partners
   double position[3] = {};  // partner vehicle origin, world frame
+};
+
+// One cooperative exchange message (coop_*_t bytes as on the wire) between the control thread's agent
+// and the LCM I/O thread, which only moves bytes; the agent's Exchange validates them.
+struct ExchangeRecord {
+  char channel[48] = {};
+  std::uint8_t data[coop::kMaxMessageBytes] = {};
+  int size = 0;
 };
 
 struct FaultEvent {
@@ -72,6 +82,7 @@ struct CycleSample {
   double vehicle_position[3] = {}, vehicle_orientation[4] = {1, 0, 0, 0};
   double vehicle_velocity_cmd[6] = {};
   double tool_position[3] = {}, tool_orientation[4] = {1, 0, 0, 0};
+  double tool_twist[6] = {};  // commanded object (tool-frame) twist J qdot + S v on <w>
   double goal_position_error[3] = {}, goal_orientation_error[3] = {};
   // tasks (rows concatenated in task order)
   int n_tasks = 0;
@@ -88,6 +99,12 @@ struct CycleSample {
   double navigation_age = -1, supervisor_age = -1;
   std::int64_t cycle_allocations = -1;  // heap allocations counted inside cycles (-1: not monitored)
   BusTotals bus;
+  // cooperation (kinematic layer status)
+  const char* coop_mode = "";  // static string ("" for a single vehicle)
+  std::int16_t coop_partners = 0, coop_partners_fresh = 0;
+  std::int16_t coop_silent_partner = -1;
+  double coop_silent_age = 0.0, coop_fade = 1.0;
+  std::uint64_t exchange_dropped = 0;  // exchange messages lost in the hand-off queues
 };
 
 // The queues shared by one daemon's control thread and its I/O thread.
@@ -95,6 +112,8 @@ struct Handoff {
   SpscQueue<NavSample, 64> navigation;         // I/O -> control
   SpscQueue<SupervisorSample, 64> supervisor;  // I/O -> control
   SpscQueue<PartnerSample, 64> partners;       // I/O -> control
+  SpscQueue<ExchangeRecord, 64> exchange_in;   // I/O -> control (cooperative exchange)
+  SpscQueue<ExchangeRecord, 64> exchange_out;  // control -> I/O
   SpscQueue<CycleSample, 16> cycles;           // control -> I/O
   SpscQueue<FaultEvent, 256> faults;           // control -> I/O
   SpscQueue<LockstepAck, 256> acks;            // control -> I/O

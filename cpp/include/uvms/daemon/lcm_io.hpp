@@ -5,6 +5,8 @@
 // and fault_report_t. Messages are decoded from raw buffers: a malformed, truncated, wrongly typed or
 // non-finite message is counted, reported (fault_report_t MESSAGE_REJECTED) and dropped, never trusted.
 // The control thread wakes this thread through an eventfd (a non-blocking write, no allocation).
+// A cooperating daemon also moves the cooperative exchange (channels COOP_<object>_*) as bytes in both
+// directions; the agent's Exchange in the control thread validates them.
 #pragma once
 #include <atomic>
 #include <cstdint>
@@ -33,6 +35,7 @@ struct IoCounters {
   std::atomic<std::int64_t> rejected{0};
   std::atomic<std::int64_t> published{0};
   std::atomic<std::int64_t> ticks{0};
+  std::atomic<std::int64_t> exchange_in{0}, exchange_out{0}, exchange_dropped{0};
 };
 
 struct LoopInfo {  // static facts for daemon_status_t
@@ -92,6 +95,8 @@ class LcmIo {
   double last_status_t_ = -1e300, last_telemetry_t_ = -1e300;
   double last_tick_t_ = -1.0;
   std::int64_t last_tick_seq_ = -1;
+  std::string exchange_prefix_;  // "COOP_<object>_" when cooperating, else empty
+  ExchangeRecord exchange_rec_;
   CycleSample last_sample_;
   bool have_sample_ = false;
   std::atomic<std::int64_t> telemetry_dropped_seen_{0};  // set by the control thread

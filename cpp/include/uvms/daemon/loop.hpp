@@ -5,6 +5,7 @@
 // accumulated without allocation and can be read any time from the loop's thread.
 #pragma once
 #include <array>
+#include <cmath>
 #include <cstdint>
 
 #include "uvms/daemon/clock.hpp"
@@ -42,8 +43,11 @@ struct LoopStats {
 
 class FixedRateLoop {
  public:
-  // period > 0 [s]; the first deadline is `start` (default: the clock's now() at the first step()).
-  FixedRateLoop(Clock& clock, double period) noexcept : clock_(clock), period_(period) {}
+  // period > 0 [s]; the first deadline is the clock's now() at the first step(), or with onGrid the
+  // first multiple of the period from then on (daemons on a shared clock then run their cycles at the
+  // same instants, k * period).
+  FixedRateLoop(Clock& clock, double period, bool onGrid = false) noexcept
+      : clock_(clock), period_(period), on_grid_(onGrid) {}
 
   // Waits for the next deadline, runs body(t_deadline, k) and accounts. Returns false (without
   // running the body) when the clock was stopped.
@@ -51,6 +55,7 @@ class FixedRateLoop {
   bool step(Body&& body) noexcept {
     if (!started_) {
       t0_ = clock_.now();
+      if (on_grid_) t0_ = std::ceil(t0_ / period_ - 1e-9) * period_;
       started_ = true;
     }
     const double deadline = t0_ + double(k_) * period_;
@@ -74,6 +79,7 @@ class FixedRateLoop {
 
   Clock& clock_;
   double period_;
+  bool on_grid_ = false;
   double t0_ = 0.0;
   bool started_ = false;
   std::int64_t k_ = 0;
