@@ -79,6 +79,39 @@ def test_mission(r: HilRunner, args) -> str:
     return info
 
 
+def test_dual_mission(r: HilRunner, args) -> str:
+    """One uvmsd driving the dual-arm vehicle (config/uvmsd_dual_hil.yaml: 14 joint drives, 8 thrusters):
+    the object (bar centre) to the goal of config/mission_dual.yaml within 1 mm / 1 mrad, the two arms'
+    object estimates (the rigid grasp, algorithm.md 6 and 10 check 14) within 1 mm / 1 mrad all the way,
+    both from an independent numpy forward kinematics of the simulated truth."""
+    expect(len(r.arms) == 2 and len(r.joint_axes) == 14, f"{len(r.joint_axes)} joint drives, not 14")
+    res = r.run_mission(max_seconds=args.dual_mission_time, tol_m=1e-3, tol_rad=1e-3, settle_s=1.0)
+    info = (
+        f"reached={res.reached} final_position_error_m={res.final_position_error_m:.5f} "
+        f"final_orientation_error_rad={res.final_orientation_error_rad:.5f} "
+        f"max_closed_chain_error_m={res.max_closed_chain_error_m:.2e} "
+        f"max_closed_chain_error_rad={res.max_closed_chain_error_rad:.2e} "
+        f"time_to_goal_s={res.time_to_goal_s} sim_s={res.sim_time_s:.1f} wall_s={res.wall_time_s:.1f} "
+        f"steps={res.steps} modes={'>'.join(res.modes)}"
+    )
+    if args.out:
+        (Path(args.out) / "dual_mission.json").write_text(json.dumps(res.__dict__, indent=2, default=str))
+    expect(res.reached, "object not within 1 mm / 1 mrad of the goal: " + info)
+    expect(res.final_position_error_m <= 1e-3 and res.final_orientation_error_rad <= 1e-3, info)
+    expect(res.max_closed_chain_error_m <= 1e-3, "closed-chain position error > 1 mm: " + info)
+    expect(res.max_closed_chain_error_rad <= 1e-3, "closed-chain orientation error > 1 mrad: " + info)
+    expect(r.status.deadline_misses == 0, f"{r.status.deadline_misses} deadline misses in lockstep")
+    expect(not faults_with(r, fault_report_t.HEARTBEAT_LOST), "heartbeat lost during the mission")
+    # The daemon's telemetry: both arms, both object estimates, and its object pose (its own KDL
+    # kinematics on the drives' feedback) where the simulated truth has it.
+    s = r.state
+    expect(s is not None and s.n_arms == 2 and list(s.arm_dof) == [7, 7], "vehicle_state_t not for two arms")
+    expect(s.n_tool_estimates == 2, f"n_tool_estimates={s.n_tool_estimates}")
+    gap = float(np.linalg.norm(np.asarray(s.tool_pose.position) - r.tool_pose()[:3, 3]))
+    expect(gap <= 1e-3, f"daemon's object position {gap:.2e} m from the simulated truth")
+    return info + f" daemon_vs_truth_m={gap:.1e} daemon_residual={s.constraint_residual:.1e}"
+
+
 def _drive_fault(r: HilRunner, inject, code: int, name: str) -> str:
     to_run(r)
     r.run_for(0.5)
@@ -301,11 +334,13 @@ def test_realtime_loop(r: HilRunner, args) -> str:
 
 
 NO_DAEMON = {"realtime_loop"}  # tests that start their own processes
+CONFIGS = {"dual_mission": "uvmsd_dual_hil.yaml"}  # daemon configuration per test (default uvmsd_hil.yaml)
 # Wall-clock behaviour is measured on the host kernel only: inside user-mode Linux the timer is emulated.
 HOST_KERNEL_ONLY = {"realtime_loop"}
 
 TESTS = {
     "mission": test_mission,
+    "dual_mission": test_dual_mission,
     "fault_emcy": test_fault_emcy,
     "fault_heartbeat": test_fault_heartbeat,
     "navigation_stale": test_navigation_stale,
@@ -325,6 +360,7 @@ def main() -> int:
     ap.add_argument("--out", default="")
     ap.add_argument("--only", default="", help="comma-separated test names")
     ap.add_argument("--mission-time", type=float, default=200.0)
+    ap.add_argument("--dual-mission-time", type=float, default=200.0)
     args = ap.parse_args()
     names = [n for n in TESTS if not args.only or n in args.only.split(",")]
     if args.backend == "socketcan":
@@ -335,7 +371,8 @@ def main() -> int:
         if out:
             out.mkdir(parents=True, exist_ok=True)
         w0 = time.monotonic()
-        r = HilRunner(backend=args.backend, uvmsd=args.uvmsd, log_dir=out)
+        config = ROOT / "config" / CONFIGS.get(name, "uvmsd_hil.yaml")
+        r = HilRunner(backend=args.backend, uvmsd=args.uvmsd, config=config, log_dir=out)
         try:
             if name not in NO_DAEMON:
                 r.start()

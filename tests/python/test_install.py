@@ -32,7 +32,12 @@ def test_cmake_install_puts_daemon_unit_and_configs_in_place(tmp_path):
     for f in ("uvmsd_single.yaml", "uvmsd_hil.yaml", "mission_single.yaml", "vehicle_single.yaml"):
         assert (examples / f).is_file(), f"examples/{f} not installed"
     # The installed set is self-contained: the installed binary validates the installed configuration.
-    for cfg in (top / "etc" / "uvms" / "uvmsd.yaml", examples / "uvmsd_hil.yaml"):
+    for cfg in (
+        top / "etc" / "uvms" / "uvmsd.yaml",
+        examples / "uvmsd_hil.yaml",
+        examples / "uvmsd_dual.yaml",
+        examples / "uvmsd_dual_hil.yaml",
+    ):
         r = subprocess.run([str(uvmsd), "--check-config", str(cfg)], capture_output=True, text=True)
         assert r.returncode == 0, r.stdout + r.stderr
         assert "OK" in r.stdout + r.stderr

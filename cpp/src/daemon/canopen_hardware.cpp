@@ -1,21 +1,17 @@
 #include "uvms/daemon/canopen_hardware.hpp"
 
 #include <cmath>
-#include <limits>
 #include <stdexcept>
+
+#include "uvms/daemon/drive_layout.hpp"
 
 namespace uvms::daemon {
 
 CanopenHardware::CanopenHardware(const DaemonConfig& config, const UvmsModel& model,
-                                 const vehicle::ThrusterLayout& layout, const std::string& bus_override) {
+                                 const vehicle::ThrusterLayout& layout, const std::string& bus_override,
+                                 const BusOpener& open_bus) {
+  const DriveLayout dl = resolveDrives(config, model, layout, bus_override);
   const CanConfig& can = config.can;
-  if (int(can.joints.size()) != model.nq())
-    throw std::invalid_argument(config.source + ": can.arm.joints: " + std::to_string(can.joints.size()) +
-                                " joints configured, the mission model has " + std::to_string(model.nq()));
-  if (layout.thrusters.size() > std::size_t(kMaxThrusters))
-    throw std::invalid_argument(config.source + ": too many thrusters");
-  const std::string arm_url = bus_override.empty() ? can.arm.bus : bus_override;
-  const std::string thr_url = bus_override.empty() ? can.thrusters.bus : bus_override;
 
   // Drive lists per bus URL.
   std::vector<std::string> urls;
@@ -33,52 +29,28 @@ CanopenHardware::CanopenHardware(const DaemonConfig& config, const UvmsModel& mo
     mcs.push_back(mc);
     return urls.size() - 1;
   };
-  const Vector qmin = model.qMin(), qmax = model.qMax(), vmax = model.qdotMax();
-  std::vector<canopen::AxisConversion> joint_conv;
-  for (std::size_t k = 0; k < can.joints.size(); ++k) {
-    const JointAxisConfig& j = can.joints[k];
-    const std::size_t b = busIndex(arm_url);
-    canopen::DriveConfig d;
-    d.name = j.name;
-    d.node_id = std::uint8_t(j.node_id);
-    d.heartbeat_period_ms = std::uint16_t(can.arm.heartbeat_period_ms);
-    d.heartbeat_timeout = can.arm.heartbeat_timeout_s;
-    joint_refs_.push_back({b, mcs[b].drives.size()});
-    mcs[b].drives.push_back(d);
-    canopen::AxisConversion c;
-    c.name = j.name;
-    c.counts_per_rad = j.counts_per_rad;
-    c.offset_counts = j.offset_counts;
-    c.velocity_counts_per_rad_s = j.velocity_counts_per_rad_s;
-    c.max_velocity = j.max_velocity > 0.0 ? j.max_velocity : vmax[Eigen::Index(k)];
-    c.min_position = qmin[Eigen::Index(k)];
-    c.max_position = qmax[Eigen::Index(k)];
-    c.validate(config.source + ": can.arm.joints[" + std::to_string(k) + "]");
-    joint_conv.push_back(c);
+  // Master drive indices of a group, recorded per axis in `refs` (refs[offset + k]).
+  auto place = [&](const AxisGroupSpec& g, std::vector<AxisRef>& refs, std::size_t offset) {
+    const std::size_t b = busIndex(g.url);
+    std::vector<std::size_t> idx;
+    for (std::size_t k = 0; k < g.drives.size(); ++k) {
+      refs[offset + k] = {b, mcs[b].drives.size()};
+      idx.push_back(mcs[b].drives.size());
+      mcs[b].drives.push_back(g.drives[k]);
+    }
+    return idx;
+  };
+  joint_refs_.resize(std::size_t(model.nq()));
+  joint_axes_.resize(std::size_t(model.nq()));
+  std::vector<std::vector<std::size_t>> joint_idx;
+  for (std::size_t i = 0; i < dl.joints.size(); ++i) {
+    const AxisGroupSpec& g = dl.joints[i];
+    joint_idx.push_back(place(g, joint_refs_, std::size_t(g.first)));
+    for (std::size_t k = 0; k < g.drives.size(); ++k) joint_axes_[std::size_t(g.first) + k] = {i, k};
   }
-  std::vector<canopen::AxisConversion> thr_conv;
-  for (std::size_t k = 0; k < layout.thrusters.size(); ++k) {
-    const vehicle::ThrusterSpec& s = layout.thrusters[k];
-    int node = s.node_id;
-    if (k < can.thruster_node_ids.size()) node = can.thruster_node_ids[k];
-    if (node < 1 || node > 127)
-      throw std::invalid_argument(config.source + ": can.thrusters.node_ids[" + std::to_string(k) +
-                                  "]: thruster '" + s.name + "' has no valid CANopen node id");
-    const std::size_t b = busIndex(thr_url);
-    canopen::DriveConfig d;
-    d.name = s.name;
-    d.node_id = std::uint8_t(node);
-    d.heartbeat_period_ms = std::uint16_t(can.thrusters.heartbeat_period_ms);
-    d.heartbeat_timeout = can.thrusters.heartbeat_timeout_s;
-    thruster_refs_.push_back({b, mcs[b].drives.size()});
-    mcs[b].drives.push_back(d);
-    canopen::AxisConversion c;
-    c.name = s.name;
-    c.counts_per_rad = 1.0;
-    c.velocity_counts_per_rad_s = can.thruster_velocity_counts_per_rad_s;
-    c.max_velocity = s.max_speed > 0.0 ? s.max_speed : std::numeric_limits<double>::infinity();
-    thr_conv.push_back(c);
-  }
+  thruster_refs_.resize(dl.thrusters.drives.size());
+  const std::vector<std::size_t> thr_idx = place(dl.thrusters, thruster_refs_, 0);
+
   for (std::size_t b = 0; b < urls.size(); ++b) {
     try {
       mcs[b].validate();
@@ -87,21 +59,18 @@ CanopenHardware::CanopenHardware(const DaemonConfig& config, const UvmsModel& mo
     }
     BusMaster bm;
     bm.url = urls[b];
-    bm.bus = can::openBus(urls[b]);
+    bm.bus = open_bus(urls[b]);
     bm.master = std::make_unique<canopen::Master>(*bm.bus, mcs[b]);
     masters_.push_back(std::move(bm));
   }
-  auto group = [&](const std::vector<AxisRef>& refs,
-                   std::vector<canopen::AxisConversion> conv) -> std::unique_ptr<canopen::AxisGroup> {
-    // An AxisGroup addresses one master; all axes of a group share a bus by construction.
-    std::vector<std::size_t> idx;
-    for (const AxisRef& r : refs) idx.push_back(r.drive);
-    canopen::Master& m = *masters_[refs.empty() ? 0 : refs.front().bus].master;
-    return std::make_unique<canopen::AxisGroup>(m, idx, std::move(conv));
-  };
-  arm_ = group(joint_refs_, std::move(joint_conv));
-  thrusters_ = group(thruster_refs_, std::move(thr_conv));
-  q_ = Vector::Zero(Eigen::Index(arm_->size()));
+  for (std::size_t i = 0; i < dl.joints.size(); ++i) {
+    const AxisGroupSpec& g = dl.joints[i];
+    canopen::Master& m = *masters_[joint_refs_[std::size_t(g.first)].bus].master;
+    arms_.push_back({std::make_unique<canopen::AxisGroup>(m, joint_idx[i], g.axes), Eigen::Index(g.first)});
+  }
+  canopen::Master& tm = *masters_[thruster_refs_.empty() ? 0 : thruster_refs_.front().bus].master;
+  thrusters_ = std::make_unique<canopen::AxisGroup>(tm, thr_idx, dl.thrusters.axes);
+  q_ = Vector::Zero(model.nq());
   qdot_ = q_;
   cmd_q_ = q_;
   speed_ = Vector::Zero(Eigen::Index(thrusters_->size()));
@@ -132,29 +101,30 @@ Status CanopenHardware::read(double t, HardwareFeedback& fb) noexcept {
     const Status s = m.master->receive(t);
     if (st == Status::Ok) st = s;
   }
-  const Status ps = arm_->readPositions(q_);
-  if (st == Status::Ok) st = ps;
-  (void)arm_->readVelocities(qdot_);
+  for (JointGroup& g : arms_) {
+    const Eigen::Index n = Eigen::Index(g.axes->size());
+    const Status ps = g.axes->readPositions(q_.segment(g.first, n));
+    if (st == Status::Ok) st = ps;
+    (void)g.axes->readVelocities(qdot_.segment(g.first, n));
+  }
   (void)thrusters_->readVelocities(speed_);
-  bool configured = true, failed = false, operational = true;
+  bool configured = true, failed = false;
   for (const BusMaster& m : masters_) configured = configured && m.master->configured();
   for (std::size_t k = 0; k < joint_refs_.size(); ++k) {
     fb.q[k] = q_[Eigen::Index(k)];
     fb.qdot[k] = qdot_[Eigen::Index(k)];
-    fb.q_valid[k] = arm_->positionValid(k);
+    fb.q_valid[k] = arms_[joint_axes_[k].group].axes->positionValid(joint_axes_[k].axis);
     fillReport(joint_refs_[k], fb.joint_drive[k]);
     const canopen::DriveStatus& s = masters_[joint_refs_[k].bus].master->status(joint_refs_[k].drive);
     failed = failed || s.config == canopen::ConfigState::Failed;
-    operational = operational && fb.joint_drive[k].operational;
   }
   for (std::size_t k = 0; k < thruster_refs_.size(); ++k) {
     fb.thruster_speed[k] = speed_[Eigen::Index(k)];
     fillReport(thruster_refs_[k], fb.thruster_drive[k]);
     const canopen::DriveStatus& s = masters_[thruster_refs_[k].bus].master->status(thruster_refs_[k].drive);
     failed = failed || s.config == canopen::ConfigState::Failed;
-    operational = operational && fb.thruster_drive[k].operational;
   }
-  (void)operational;  // enabling is the core's job (HOLD enables the drives once configured)
+  // Enabling is the core's job (HOLD enables the drives once configured).
   if (configured && !failed) ready_latched_ = true;
   fb.ready = ready_latched_;
   fb.failed = failed;
@@ -174,9 +144,23 @@ Status CanopenHardware::read(double t, HardwareFeedback& fb) noexcept {
 }
 
 Status CanopenHardware::write(double t, const HardwareCommand& cmd) noexcept {
-  for (std::size_t k = 0; k < arm_->size(); ++k) cmd_q_[Eigen::Index(k)] = cmd.qdot[k];
+  // One non-finite joint command stops every arm, not only its own: the arms may hold one object.
+  bool finite = true;
+  for (std::size_t k = 0; k < joint_refs_.size(); ++k) {
+    cmd_q_[Eigen::Index(k)] = cmd.qdot[k];
+    finite = finite && std::isfinite(cmd.qdot[k]);
+  }
   for (std::size_t k = 0; k < thrusters_->size(); ++k) cmd_speed_[Eigen::Index(k)] = cmd.thruster_speed[k];
-  Status st = arm_->writeVelocities(cmd_q_, cmd.enable);
+  Status st = finite ? Status::Ok : Status::NonFiniteInput;
+  for (JointGroup& g : arms_) {
+    if (!finite) {
+      g.axes->writeZero(cmd.enable);
+      continue;
+    }
+    const Status s =
+        g.axes->writeVelocities(cmd_q_.segment(g.first, Eigen::Index(g.axes->size())), cmd.enable);
+    if (st == Status::Ok) st = s;
+  }
   const Status ts = thrusters_->writeVelocities(cmd_speed_, cmd.enable);
   if (st == Status::Ok) st = ts;
   if (cmd.fault_reset) {

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -145,6 +146,42 @@ DriveGroupConfig readGroup(const Reader& r, const YAML::Node& n, const std::stri
   return g;
 }
 
+// One bus of joint drives: can.arm (arm name not allowed: every joint of the model) or can.arms[i].
+ArmDrivesConfig readArmDrives(const Reader& r, const YAML::Node& n, const std::string& ctx, bool named,
+                              std::map<std::string, std::set<int>>& nodes) {
+  ArmDrivesConfig g;
+  g.key = ctx;
+  g.drives = named ? readGroup(r, n, ctx, {"arm", "joints"}) : readGroup(r, n, ctx, {"joints"});
+  if (named) g.arm = r.string(n, ctx, "arm", "", true);
+  const YAML::Node joints = n["joints"];
+  const std::string jkey = ctx + ".joints";
+  if (!joints || !joints.IsSequence() || joints.size() == 0)
+    r.fail(jkey, "must be a non-empty list of {name, node_id, counts_per_rad, ...}");
+  std::set<int>& used = nodes[g.drives.bus];
+  for (std::size_t i = 0; i < joints.size(); ++i) {
+    const std::string jctx = jkey + "[" + std::to_string(i) + "]";
+    const YAML::Node j = joints[i];
+    r.allowOnly(
+        j, jctx,
+        {"name", "node_id", "counts_per_rad", "offset_counts", "velocity_counts_per_rad_s", "max_velocity"});
+    JointAxisConfig a;
+    a.name = r.string(j, jctx, "name", "", true);
+    a.node_id = r.integer(j, jctx, "node_id", 0, 1, 127);
+    if (!j["node_id"]) r.fail(jctx + ".node_id", "missing (required)");
+    if (!used.insert(a.node_id).second)
+      r.fail(jctx + ".node_id", "duplicate node id " + std::to_string(a.node_id) + " on bus " + g.drives.bus);
+    a.counts_per_rad = r.num(j, jctx, "counts_per_rad", 0.0);
+    if (a.counts_per_rad == 0.0) r.fail(jctx + ".counts_per_rad", "must be non-zero (required)");
+    a.offset_counts = r.num(j, jctx, "offset_counts", 0.0);
+    a.velocity_counts_per_rad_s = r.num(j, jctx, "velocity_counts_per_rad_s", 0.0);
+    if (a.velocity_counts_per_rad_s == 0.0)
+      r.fail(jctx + ".velocity_counts_per_rad_s", "must be non-zero (required)");
+    a.max_velocity = r.nonNegative(j, jctx, "max_velocity", 0.0);
+    g.joints.push_back(a);
+  }
+  return g;
+}
+
 DaemonConfig parse(const YAML::Node& root, const Reader& r) {
   DaemonConfig c;
   c.source = r.source;
@@ -202,43 +239,38 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
   }
   const YAML::Node can = root["can"];
   if (!can) r.fail("can", "missing (required: the arm and thruster drive buses)");
-  r.allowOnly(
-      can, "can",
-      {"arm", "thrusters", "sdo_timeout_s", "reset_communication", "boot_wait_s", "startup_timeout_s"});
+  r.allowOnly(can, "can",
+              {"arm", "arms", "thrusters", "sdo_timeout_s", "reset_communication", "boot_wait_s",
+               "startup_timeout_s"});
   c.can.sdo_timeout_s = r.positive(can, "can", "sdo_timeout_s", 0.05);
   c.can.reset_communication = r.boolean(can, "can", "reset_communication", true);
   c.can.boot_wait_s = r.nonNegative(can, "can", "boot_wait_s", 1.0);
   c.can.startup_timeout_s = r.positive(can, "can", "startup_timeout_s", 5.0);
-  const YAML::Node arm = can["arm"];
-  if (!arm) r.fail("can.arm", "missing (required)");
-  c.can.arm = readGroup(r, arm, "can.arm", {"joints"});
-  const YAML::Node joints = arm["joints"];
-  if (!joints || !joints.IsSequence() || joints.size() == 0)
-    r.fail("can.arm.joints", "must be a non-empty list of {name, node_id, counts_per_rad, ...}");
-  if (joints.size() > std::size_t(kMaxJoints))
-    r.fail("can.arm.joints", "at most " + std::to_string(kMaxJoints) + " joints");
-  std::set<int> nodes;
-  for (std::size_t i = 0; i < joints.size(); ++i) {
-    const std::string ctx = "can.arm.joints[" + std::to_string(i) + "]";
-    const YAML::Node j = joints[i];
-    r.allowOnly(
-        j, ctx,
-        {"name", "node_id", "counts_per_rad", "offset_counts", "velocity_counts_per_rad_s", "max_velocity"});
-    JointAxisConfig a;
-    a.name = r.string(j, ctx, "name", "", true);
-    a.node_id = r.integer(j, ctx, "node_id", 0, 1, 127);
-    if (!j["node_id"]) r.fail(ctx + ".node_id", "missing (required)");
-    if (!nodes.insert(a.node_id).second)
-      r.fail(ctx + ".node_id", "duplicate node id " + std::to_string(a.node_id));
-    a.counts_per_rad = r.num(j, ctx, "counts_per_rad", 0.0);
-    if (a.counts_per_rad == 0.0) r.fail(ctx + ".counts_per_rad", "must be non-zero (required)");
-    a.offset_counts = r.num(j, ctx, "offset_counts", 0.0);
-    a.velocity_counts_per_rad_s = r.num(j, ctx, "velocity_counts_per_rad_s", 0.0);
-    if (a.velocity_counts_per_rad_s == 0.0)
-      r.fail(ctx + ".velocity_counts_per_rad_s", "must be non-zero (required)");
-    a.max_velocity = r.nonNegative(j, ctx, "max_velocity", 0.0);
-    c.can.joints.push_back(a);
+  // Node ids must be unique among the drives of one bus (separate buses may reuse them).
+  std::map<std::string, std::set<int>> nodes;
+  const YAML::Node arm = can["arm"], arms = can["arms"];
+  if (arm && arms)
+    r.fail("can.arms",
+           "give either can.arm (one bus for every joint) or can.arms (one bus per arm), not both");
+  if (arm) {
+    c.can.arms.push_back(readArmDrives(r, arm, "can.arm", false, nodes));
+  } else {
+    if (!arms) r.fail("can.arm", "missing (required: can.arm, or can.arms with one bus per arm)");
+    if (!arms.IsSequence() || arms.size() == 0)
+      r.fail("can.arms",
+             "must be a non-empty list of {arm, bus, joints, ...}, one per arm of the vehicle file");
+    std::set<std::string> names;
+    for (std::size_t i = 0; i < arms.size(); ++i) {
+      const std::string ctx = "can.arms[" + std::to_string(i) + "]";
+      c.can.arms.push_back(readArmDrives(r, arms[i], ctx, true, nodes));
+      if (!names.insert(c.can.arms.back().arm).second)
+        r.fail(ctx + ".arm", "arm '" + c.can.arms.back().arm + "' listed twice");
+    }
   }
+  if (c.can.numJoints() > kMaxJoints)
+    r.fail(c.can.arms.size() == 1 ? c.can.arms[0].key + ".joints" : "can.arms",
+           "at most " + std::to_string(kMaxJoints) + " joints in all (got " +
+               std::to_string(c.can.numJoints()) + ")");
   const YAML::Node thr = can["thrusters"];
   if (!thr) r.fail("can.thrusters", "missing (required; node ids come from the vehicle file's thrusters)");
   c.can.thrusters = readGroup(r, thr, "can.thrusters", {"velocity_counts_per_rad_s", "node_ids"});
@@ -248,7 +280,8 @@ DaemonConfig parse(const YAML::Node& root, const Reader& r) {
       const std::string key = "can.thrusters.node_ids[" + std::to_string(i) + "]";
       const double v = r.number(ids[i], key);
       if (v != std::floor(v) || v < 1 || v > 127) r.fail(key, "must be an integer in [1, 127]");
-      if (!nodes.insert(int(v)).second) r.fail(key, "duplicate node id " + std::to_string(int(v)));
+      if (!nodes[c.can.thrusters.bus].insert(int(v)).second)
+        r.fail(key, "duplicate node id " + std::to_string(int(v)) + " on bus " + c.can.thrusters.bus);
       c.can.thruster_node_ids.push_back(int(v));
     }
   }

@@ -64,6 +64,23 @@ void writePose(const Isometry& T, double* p, double* q) noexcept {
   q[2] = qq.y();
   q[3] = qq.z();
 }
+// The object pose from the estimates through every arm: mean position and the normalised mean of the
+// sign-aligned quaternions (for two arms exactly the geodesic midpoint of the two rotations).
+void writeObjectPose(const UvmsData& d, int arms, double* p, double* q) noexcept {
+  Vector3 pos = Vector3::Zero();
+  Eigen::Vector4d sum = Eigen::Vector4d::Zero();
+  const Eigen::Quaterniond q0(d.arm[0].wTt.linear());
+  for (int a = 0; a < arms; ++a) {
+    const Isometry& T = d.arm[std::size_t(a)].wTt;
+    const Eigen::Quaterniond qa(T.linear());
+    pos += T.translation();
+    sum += (qa.coeffs().dot(q0.coeffs()) < 0.0 ? -1.0 : 1.0) * qa.coeffs();
+  }
+  Isometry T = Isometry::Identity();
+  T.translation() = pos / double(arms);
+  T.linear() = Eigen::Quaterniond(sum).normalized().toRotationMatrix();
+  writePose(T, p, q);
+}
 }  // namespace
 
 DaemonCore::DaemonCore(const CoreConfig& config, control::Controller& controller, Hardware& hardware,
@@ -84,8 +101,8 @@ DaemonCore::DaemonCore(const CoreConfig& config, control::Controller& controller
   if (hw_.numThrusters() != nt_)
     throw std::invalid_argument("daemon: hardware has " + std::to_string(hw_.numThrusters()) +
                                 " thrusters, the allocation " + std::to_string(nt_));
-  if (nq_ > kMaxJoints || nt_ > kMaxThrusters)
-    throw std::invalid_argument("daemon: too many joints or thrusters for the daemon's fixed buffers");
+  if (nq_ > kMaxJoints || nt_ > kMaxThrusters || controller_.model().numArms() > kMaxArms)
+    throw std::invalid_argument("daemon: too many joints, thrusters or arms for the daemon's fixed buffers");
   if (!(cfg_.period > 0.0)) throw std::invalid_argument("daemon: period must be > 0");
   q_min_ = controller_.model().qMin();
   q_max_ = controller_.model().qMax();
@@ -101,6 +118,8 @@ DaemonCore::DaemonCore(const CoreConfig& config, control::Controller& controller
   sample_.n_thrusters = nt_;
   sample_.n_tasks = controller_.numTasks();
   sample_.n_levels = controller_.numLevels();
+  const int arms = controller_.model().numArms();
+  sample_.n_tool_estimates = arms > 1 ? arms : 0;
   for (int i = 0; i < controller_.numTasks(); ++i) sample_.task_rows[i] = controller_.task(i).rows();
   if (cfg_.auto_run) run_requested_ = true;
 }
@@ -432,7 +451,20 @@ void DaemonCore::publish(double t) noexcept {
   writePose(state_.wTv, s.vehicle_position, s.vehicle_orientation);
   for (int i = 0; i < 6; ++i) s.vehicle_velocity_cmd[i] = nu_ref_[i];
   const UvmsData& d = controller_.data();
-  if (!d.arm.empty()) writePose(d.arm[0].wTt, s.tool_position, s.tool_orientation);
+  const UvmsModel& m = controller_.model();
+  if (s.n_tool_estimates == 0) {
+    if (!d.arm.empty()) writePose(d.arm[0].wTt, s.tool_position, s.tool_orientation);
+  } else {
+    writeObjectPose(d, s.n_tool_estimates, s.tool_position, s.tool_orientation);
+    for (int a = 0; a < s.n_tool_estimates; ++a)
+      writePose(d.arm[std::size_t(a)].wTt, s.tool_estimate_position[a], s.tool_estimate_orientation[a]);
+    // Rigid-grasp residual of the command (eqs. 1-3): Ja qdot_a - Jb qdot_b, arms a and b.
+    const ArmModel &ma = m.arm(0), &mb = m.arm(1);
+    Vector6 r;
+    r.noalias() = d.arm[0].J * Eigen::Map<const Vector>(cmd_.qdot + ma.column, ma.joints);
+    r.noalias() -= d.arm[1].J * Eigen::Map<const Vector>(cmd_.qdot + mb.column, mb.joints);
+    s.constraint_residual = r.norm();
+  }
   const int obj = controller_.objectTaskIndex();
   if (obj >= 0 && controller_.task(obj).rows() >= 6) {
     const tasks::TaskOutput& o = controller_.taskOutput(obj);

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "uvms/daemon/canopen_hardware.hpp"
+#include "uvms/daemon/drive_layout.hpp"
 
 namespace uvms::daemon {
 namespace {
@@ -19,25 +20,6 @@ vehicle::VehicleActuationConfig loadActuation(const std::string& file) {
   return vehicle::loadVehicleActuation(file);
 }
 
-// The drive lists as the CanopenHardware will build them, validated without opening a bus.
-void checkDrives(const DaemonConfig& c, const UvmsModel& model, const vehicle::ThrusterLayout& layout) {
-  if (int(c.can.joints.size()) != model.nq())
-    throw std::invalid_argument(c.source + ": can.arm.joints: " + std::to_string(c.can.joints.size()) +
-                                " joints configured, the mission model has " + std::to_string(model.nq()));
-  for (std::size_t k = 0; k < layout.thrusters.size(); ++k) {
-    int node = layout.thrusters[k].node_id;
-    if (k < c.can.thruster_node_ids.size()) node = c.can.thruster_node_ids[k];
-    if (node < 1 || node > 127)
-      throw std::invalid_argument(c.source + ": can.thrusters.node_ids[" + std::to_string(k) +
-                                  "]: thruster '" + layout.thrusters[k].name +
-                                  "' has no valid CANopen node id");
-  }
-  if (!c.can.thruster_node_ids.empty() && c.can.thruster_node_ids.size() != layout.thrusters.size())
-    throw std::invalid_argument(
-        c.source + ": can.thrusters.node_ids: " + std::to_string(c.can.thruster_node_ids.size()) +
-        " ids for " + std::to_string(layout.thrusters.size()) + " thrusters");
-}
-
 }  // namespace
 
 std::string checkConfiguration(const std::string& path) {
@@ -45,11 +27,16 @@ std::string checkConfiguration(const std::string& path) {
   control::Controller ctl(c.mission_file);
   const vehicle::VehicleActuationConfig act = loadActuation(vehicleFile(c, ctl));
   const vehicle::AllocationModel alloc(act.layout);
-  checkDrives(c, ctl.model(), act.layout);
+  const DriveLayout drives = resolveDrives(c, ctl.model(), act.layout);
   std::ostringstream o;
   o << path << ": OK: agent " << c.agent_id << ", " << c.rate_hz << " Hz, "
-    << (c.lockstep ? "lockstep" : "monotonic") << " clock, " << ctl.model().nq() << " joints on "
-    << c.can.arm.bus << ", " << act.layout.thrusters.size() << " thrusters on " << c.can.thrusters.bus << ", "
+    << (c.lockstep ? "lockstep" : "monotonic") << " clock, " << ctl.model().nq() << " joints on ";
+  for (std::size_t i = 0; i < c.can.arms.size(); ++i) {
+    const ArmDrivesConfig& g = c.can.arms[i];
+    o << (i ? ", " : "") << (g.arm.empty() ? "" : "arm " + g.arm + ": ")
+      << (c.can.arms.size() > 1 ? std::to_string(g.joints.size()) + " on " : "") << drives.joints[i].url;
+  }
+  o << ", " << act.layout.thrusters.size() << " thrusters on " << drives.thrusters.url << ", "
     << ctl.numTasks() << " tasks, " << ctl.numActions() << " actions, LCM " << c.lcm.url;
   return o.str();
 }
@@ -60,7 +47,6 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   controller_ = std::make_unique<control::Controller>(cfg_.mission_file);
   actuation_ = loadActuation(vehicleFile(cfg_, *controller_));
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
-  checkDrives(cfg_, controller_->model(), actuation_.layout);
   hardware_ =
       std::make_unique<CanopenHardware>(cfg_, controller_->model(), actuation_.layout, opt_.bus_override);
   if (cfg_.lockstep) {

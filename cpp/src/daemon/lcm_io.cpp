@@ -323,7 +323,11 @@ void LcmIo::publishCycle(const CycleSample& s) {
   for (int i = 0; i < 6; ++i) v.vehicle_velocity[i] = s.vehicle_velocity_cmd[i];
   setPose(v.tool_pose, s.tool_position, s.tool_orientation);
   for (int i = 0; i < 6; ++i) v.tool_twist[i] = 0.0;
-  v.n_tool_estimates = 0;
+  v.n_tool_estimates = std::int8_t(s.n_tool_estimates);
+  v.tool_pose_per_arm.resize(std::size_t(s.n_tool_estimates));
+  for (int a = 0; a < s.n_tool_estimates; ++a)
+    setPose(v.tool_pose_per_arm[std::size_t(a)], s.tool_estimate_position[a], s.tool_estimate_orientation[a]);
+  v.constraint_residual = s.constraint_residual;
   for (int i = 0; i < 3; ++i) {
     v.goal_position_error[i] = s.goal_position_error[i];
     v.goal_orientation_error[i] = s.goal_orientation_error[i];

@@ -70,9 +70,10 @@ class ArmKinematics:
         self.start_pose = start_pose
 
     @staticmethod
-    def from_vehicle_yaml(path: Path) -> ArmKinematics:
+    def from_vehicle_yaml(path: Path, index: int = 0) -> ArmKinematics:
+        """Arm `index` of the vehicle file (its order: arm a first)."""
         doc = yaml.safe_load(Path(path).read_text())
-        arm = doc["arms"][0]
+        arm = doc["arms"][index]
         root = ET.parse(Path(path).parent / arm["urdf"]).getroot()
         by_child = {}
         for j in root.findall("joint"):
@@ -105,6 +106,12 @@ class ArmKinematics:
             start,
         )
 
+    @staticmethod
+    def all_from_vehicle_yaml(path: Path) -> list[ArmKinematics]:
+        """Every arm of the vehicle file, in its order (the order of the joints in q)."""
+        n = len(yaml.safe_load(Path(path).read_text())["arms"])
+        return [ArmKinematics.from_vehicle_yaml(path, i) for i in range(n)]
+
     def vehicle_to_tool(self, q) -> np.ndarray:
         T = self.vTb.copy()
         k = 0
@@ -120,6 +127,26 @@ def rotation_angle(R: np.ndarray) -> float:
     return float(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))))
 
 
+def mean_pose(poses: list[np.ndarray]) -> np.ndarray:
+    """Mean of nearby poses: mean position, and the rotation nearest to the mean rotation matrix (the
+    chordal mean, by SVD). For the object seen through two arms this is the frame the object task drives
+    to the goal (algorithm.md 6)."""
+    T = np.eye(4)
+    T[:3, 3] = np.mean([P[:3, 3] for P in poses], axis=0)
+    U, _, Vt = np.linalg.svd(np.mean([P[:3, :3] for P in poses], axis=0))
+    T[:3, :3] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return T
+
+
+def joint_drive_list(can: dict, arm_names: list[str]) -> list[dict]:
+    """Every joint drive of a uvmsd configuration in the model's joint order: can.arm (one bus, every joint
+    in order) or can.arms (one bus per arm), ordered as the vehicle file's arms."""
+    if "arm" in can:
+        return list(can["arm"]["joints"])
+    by_arm = {a["arm"]: a["joints"] for a in can["arms"]}
+    return [j for name in arm_names for j in by_arm[name]]
+
+
 @dataclass
 class RunResult:
     reached: bool = False
@@ -128,6 +155,9 @@ class RunResult:
     final_orientation_error_rad: float = float("nan")
     daemon_position_error_m: float = float("nan")
     daemon_orientation_error_rad: float = float("nan")
+    # two arms: largest difference between the object poses through arm a and arm b (rigid grasp)
+    max_closed_chain_error_m: float = 0.0
+    max_closed_chain_error_rad: float = 0.0
     steps: int = 0
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
@@ -179,16 +209,18 @@ class HilRunner:
         self.goal_rotation = rpy_to_rot(*np.radians(np.asarray(g.get("rpy_deg", [0, 0, 0]), dtype=float)))
 
         # Forward kinematics of our own (URDF + vehicle file, numpy): an independent check of the
-        # object pose the daemon computes with KDL.
-        self.arm = ArmKinematics.from_vehicle_yaml(self.vehicle_path)
+        # object pose the daemon computes with KDL. One per arm; q = [q_a; q_b].
+        self.arms = ArmKinematics.all_from_vehicle_yaml(self.vehicle_path)
+        self.arm = self.arms[0]
         start = self.arm.start_pose
         self.vehicle = VehicleDynamics(
             DynamicsParameters.from_yaml(self.vehicle_path), position=start[:3, 3], rotation=start[:3, :3]
         )
-        self.q0 = self.arm.q0.copy()
+        self.q0 = np.concatenate([a.q0 for a in self.arms])
+        arm_names = [a["name"] for a in yaml.safe_load(self.vehicle_path.read_text())["arms"]]
 
         can = cfg["can"]
-        self.joint_axes = can["arm"]["joints"]
+        self.joint_axes = joint_drive_list(can, arm_names)
         self.thruster_nodes = list(can["thrusters"].get("node_ids", []))
         self.thruster_velocity_scale = float(can["thrusters"].get("velocity_counts_per_rad_s", 1.0))
 
@@ -369,12 +401,31 @@ class HilRunner:
     def joint_positions(self) -> np.ndarray:
         return np.asarray(self.drives.joint_positions(), dtype=float)
 
-    def tool_pose(self) -> np.ndarray:
-        """Object pose from the simulated truth (vehicle pose, drive positions) through the kinematics."""
+    def tool_poses(self) -> list[np.ndarray]:
+        """Object pose through each arm, from the simulated truth (vehicle pose, drive positions)."""
         wTv = np.eye(4)
         wTv[:3, :3] = self.vehicle.R
         wTv[:3, 3] = self.vehicle.p
-        return wTv @ self.arm.vehicle_to_tool(self.joint_positions())
+        q = self.joint_positions()
+        out, k = [], 0
+        for arm in self.arms:
+            n = len(arm.q0)
+            out.append(wTv @ arm.vehicle_to_tool(q[k : k + n]))
+            k += n
+        return out
+
+    def tool_pose(self) -> np.ndarray:
+        """Object pose from the simulated truth; with two arms the mean of the per-arm poses."""
+        poses = self.tool_poses()
+        return poses[0] if len(poses) == 1 else mean_pose(poses)
+
+    def closed_chain_errors(self) -> tuple[float, float]:
+        """Two arms: position and rotation difference between the object poses through arm a and arm b."""
+        poses = self.tool_poses()
+        if len(poses) < 2:
+            return 0.0, 0.0
+        Ta, Tb = poses[0], poses[1]
+        return float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3])), rotation_angle(Ta[:3, :3].T @ Tb[:3, :3])
 
     def goal_errors(self) -> tuple[float, float]:
         T = self.tool_pose()
@@ -395,6 +446,10 @@ class HilRunner:
             self.step()
             if self.status and (not r.modes or r.modes[-1] != self.status.mode_name):
                 r.modes.append(self.status.mode_name)
+            if len(self.arms) > 1:  # every period: the rigid grasp must hold throughout
+                cp, co = self.closed_chain_errors()
+                r.max_closed_chain_error_m = max(r.max_closed_chain_error_m, cp)
+                r.max_closed_chain_error_rad = max(r.max_closed_chain_error_rad, co)
             if k % check_every:
                 continue
             ep, eo = self.goal_errors()

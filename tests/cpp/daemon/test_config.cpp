@@ -3,6 +3,8 @@
 #include <fstream>
 #include <regex>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "support/temp_path.hpp"
 #include "uvms/daemon/config.hpp"
@@ -43,16 +45,117 @@ TEST(DaemonConfig, ShippedConfigurationsLoad) {
   const DaemonConfig c = loadDaemonConfig(kConfig + "/uvmsd_single.yaml");
   EXPECT_EQ(c.rate_hz, 100.0);
   EXPECT_FALSE(c.lockstep);
-  EXPECT_EQ(c.can.joints.size(), 7u);
-  EXPECT_EQ(c.can.joints[3].node_id, 4);
+  ASSERT_EQ(c.can.arms.size(), 1u);
+  EXPECT_TRUE(c.can.arms[0].arm.empty()) << "can.arm: every joint of the model on one bus";
+  EXPECT_EQ(c.can.arms[0].joints.size(), 7u);
+  EXPECT_EQ(c.can.arms[0].joints[3].node_id, 4);
   EXPECT_EQ(c.can.thruster_node_ids.size(), 8u);
-  EXPECT_EQ(c.can.arm.bus, "socketcan:can0");
+  EXPECT_EQ(c.can.arms[0].drives.bus, "socketcan:can0");
   EXPECT_NE(c.mission_file.find("mission_single.yaml"), std::string::npos);
   EXPECT_DOUBLE_EQ(c.core.period, 0.01);
   EXPECT_DOUBLE_EQ(c.core.navigation_timeout, 0.5);
   const DaemonConfig h = loadDaemonConfig(kConfig + "/uvmsd_hil.yaml");
   EXPECT_TRUE(h.lockstep);
-  EXPECT_EQ(h.can.arm.bus, "socketcan:vcan0");
+  EXPECT_EQ(h.can.arms[0].drives.bus, "socketcan:vcan0");
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// --check-config of a configuration text (mission path made absolute): "" when accepted, else the error.
+std::string checkText(const std::string& text) {
+  const std::string path = uvms::testing::tempPath("uvmsd_variant.yaml");
+  {
+    std::ofstream f(path);
+    f << std::regex_replace(text, std::regex("mission: mission_"), "mission: " + kConfig + "/mission_");
+  }
+  try {
+    checkConfiguration(path);
+    return "";
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+}
+
+// The same for the shipped dual-arm configuration, the first match of each pattern replaced.
+std::string checkDualVariant(const std::vector<std::pair<std::string, std::string>>& edits) {
+  std::string text = readFile(kConfig + "/uvmsd_dual.yaml");
+  for (const auto& [pattern, replacement] : edits) {
+    const std::string before = text;
+    text =
+        std::regex_replace(text, std::regex(pattern), replacement, std::regex_constants::format_first_only);
+    EXPECT_NE(text, before) << "pattern not found: " << pattern;
+  }
+  return checkText(text);
+}
+std::string checkDualVariant(const std::string& pattern, const std::string& replacement) {
+  return checkDualVariant({{pattern, replacement}});
+}
+
+void expectIn(const std::string& msg, const std::string& part) {
+  EXPECT_NE(msg.find(part), std::string::npos) << "expected '" << part << "' in: " << msg;
+}
+
+TEST(DaemonConfig, DualArmConfigurationsHaveOneBusPerArm) {
+  for (const char* f : {"uvmsd_dual.yaml", "uvmsd_dual_hil.yaml"}) {
+    const DaemonConfig c = loadDaemonConfig(kConfig + "/" + f);
+    ASSERT_EQ(c.can.arms.size(), 2u) << f;
+    EXPECT_EQ(c.can.arms[0].arm, "a");
+    EXPECT_EQ(c.can.arms[1].arm, "b");
+    EXPECT_EQ(c.can.arms[1].key, "can.arms[1]");
+    EXPECT_NE(c.can.arms[0].drives.bus, c.can.arms[1].drives.bus) << f;
+    EXPECT_EQ(c.can.numJoints(), 14);
+    const std::string s = checkConfiguration(kConfig + "/" + f);
+    expectIn(s, "OK");
+    expectIn(s, "14 joints on arm a: 7 on " + c.can.arms[0].drives.bus + ", arm b: 7 on " +
+                    c.can.arms[1].drives.bus);
+    expectIn(s, "8 thrusters");
+  }
+  EXPECT_TRUE(loadDaemonConfig(kConfig + "/uvmsd_dual_hil.yaml").lockstep);
+}
+
+TEST(DaemonConfig, PerArmBusesAreValidated) {
+  // Separate buses may reuse node ids; one bus may not.
+  EXPECT_EQ(checkDualVariant("node_id: 21,", "node_id: 1,"), "");
+  expectIn(
+      checkDualVariant({{"node_id: 21,", "node_id: 1,"}, {"bus: socketcan:can1", "bus: socketcan:can0"}}),
+      "can.arms[1].joints[0].node_id: duplicate node id 1 on bus socketcan:can0");
+  expectIn(checkDualVariant("- arm: b", "- arm: c"),
+           "can.arms[1].arm: no arm 'c' in the vehicle file (arms: a, b)");
+  expectIn(checkDualVariant("- arm: b", "- arm: a"), "can.arms[1].arm: arm 'a' listed twice");
+  expectIn(checkDualVariant("        - \\{name: b_arm_joint7[^\\n]*\\n", ""),
+           "can.arms[1].joints: 6 joints configured, arm 'b' of the mission model has 7");
+  expectIn(checkDualVariant("    - arm: a", "    - arm: a\n      foo: 1"), "can.arms[0].foo: unknown key");
+  expectIn(checkDualVariant("      bus: socketcan:can1\n", ""), "can.arms[1].bus: missing (required)");
+  expectIn(checkDualVariant("  arms:", "  arm: {bus: socketcan:can0}\n  arms:"),
+           "can.arms: give either can.arm");
+  expectIn(checkDualVariant("  arms:", "  armz:"), "can.armz: unknown key");
+  // Cut the text from `from` to the thruster section and put `with` there.
+  auto cut = [](const std::string& from, const std::string& with) {
+    std::string text = readFile(kConfig + "/uvmsd_dual.yaml");
+    const auto b = text.find(from);
+    return text.replace(b, text.find("  thrusters:") - b, with);
+  };
+  expectIn(checkText(cut("  arms:", "  arms: 3\n")), "can.arms: must be a non-empty list");
+  // An arm left out: its joints would have no drives.
+  expectIn(checkText(cut("    - arm: b", "")), "can.arms: arm 'b' of the vehicle file has no entry");
+}
+
+TEST(DaemonConfig, OneBusForBothArmsIsTheSingleArmForm) {
+  // can.arm lists every joint of the model in its order: 7 drives do not cover the dual-arm mission,
+  // 14 do (one bus with 14 nodes).
+  std::string text = std::regex_replace(shipped(), std::regex("mission_single"), "mission_dual");
+  expectIn(checkText(text), "can.arm.joints: 7 joints configured, the mission model has 14");
+  std::string more;
+  for (int k = 1; k <= 7; ++k)
+    more += "      - {name: b_arm_joint" + std::to_string(k) + ", node_id: " + std::to_string(20 + k) +
+            ", counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}\n";
+  text.insert(text.find("  thrusters:"), more);
+  EXPECT_EQ(checkText(text), "");
 }
 
 TEST(DaemonConfig, CheckConfigurationLoadsMissionAndVehicle) {

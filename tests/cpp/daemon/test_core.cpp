@@ -30,9 +30,10 @@ const std::string kConfig = std::string(UVMS_SOURCE_DIR) + "/config";
 
 class Core : public ::testing::Test {
  protected:
-  Core()
-      : ctl(kConfig + "/mission_single.yaml"),
-        act(vehicle::loadVehicleActuation(kConfig + "/vehicle_single.yaml")),
+  explicit Core(const std::string& mission = "mission_single.yaml",
+                const std::string& vehicle = "vehicle_single.yaml")
+      : ctl(kConfig + "/" + mission),
+        act(vehicle::loadVehicleActuation(kConfig + "/" + vehicle)),
         alloc(act.layout),
         io(std::make_unique<Handoff>()),
         hw(ctl.model().nq(), alloc.size(), 0.01) {
@@ -395,6 +396,73 @@ TEST_F(Core, CycleDoesNotAllocate) {
   EXPECT_EQ(core->telemetryDropped(), 0u);
 }
 
+// ---- two arms holding one object (config/mission_dual.yaml) ----
+
+class DualCore : public Core {
+ protected:
+  DualCore() : Core("mission_dual.yaml", "vehicle_dual.yaml") {}
+};
+
+TEST_F(DualCore, PublishesTheObjectEstimateOfBothArmsAndTheGraspResidual) {
+  ASSERT_EQ(ctl.model().nq(), 14);
+  toRun();
+  ASSERT_EQ(last_sample.n_tool_estimates, 2);
+  // Just after the start both arms see the object (the bar centre, at the world origin, world-aligned at
+  // the start) at the same pose.
+  const CycleSample& s0 = last_sample;
+  EXPECT_LT(Eigen::Map<const Vector3>(s0.tool_estimate_position[0]).norm(), 0.02);
+  EXPECT_LT((Eigen::Map<const Vector3>(s0.tool_estimate_position[0]) -
+             Eigen::Map<const Vector3>(s0.tool_estimate_position[1]))
+                .norm(),
+            1e-6);
+  EXPECT_NEAR(std::abs(Eigen::Map<const Eigen::Vector4d>(s0.tool_estimate_orientation[0])
+                           .dot(Eigen::Map<const Eigen::Vector4d>(s0.tool_estimate_orientation[1]))),
+              1.0, 1e-9);
+  steps(200);
+  ASSERT_EQ(core->mode(), Mode::Run);
+  ASSERT_GT(jointCommandNorm(), 1e-3) << "the arms move";
+  const UvmsData& d = ctl.data();
+  Vector3 mean = Vector3::Zero();
+  for (int a = 0; a < 2; ++a) {
+    const Isometry& T = d.arm[std::size_t(a)].wTt;
+    const Eigen::Quaterniond q(T.linear());
+    const CycleSample& s = last_sample;
+    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(s.tool_estimate_position[a][i], T.translation()[i]);
+    EXPECT_NEAR(std::abs(q.coeffs().dot(
+                    Eigen::Vector4d(s.tool_estimate_orientation[a][1], s.tool_estimate_orientation[a][2],
+                                    s.tool_estimate_orientation[a][3], s.tool_estimate_orientation[a][0]))),
+                1.0, 1e-12);
+    mean += T.translation() / 2.0;
+  }
+  // tool pose = the object frame the object task drives to the goal: the mean of the two estimates.
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(last_sample.tool_position[i], mean[i], 1e-12);
+  const Eigen::Quaterniond qt(last_sample.tool_orientation[0], last_sample.tool_orientation[1],
+                              last_sample.tool_orientation[2], last_sample.tool_orientation[3]);
+  EXPECT_NEAR(qt.norm(), 1.0, 1e-12);
+  EXPECT_LT(qt.angularDistance(Eigen::Quaterniond(d.arm[0].wTt.linear())), 1e-3);
+  // Rigid grasp at top priority: Ja qdot_a = Jb qdot_b for the command (algorithm.md 10, check 14), while
+  // each arm alone moves the object.
+  const Vector qdot = Eigen::Map<const Vector>(core->lastCommand().qdot, 14);
+  const Vector6 va = d.arm[0].J * qdot.head(7), vb = d.arm[1].J * qdot.tail(7);
+  EXPECT_GT(va.norm(), 1e-4);
+  EXPECT_NEAR(last_sample.constraint_residual, (va - vb).norm(), 1e-12);
+  EXPECT_LE(last_sample.constraint_residual, 1e-6);
+}
+
+TEST_F(DualCore, CycleDoesNotAllocate) {
+  toRun();
+  steps(20);
+  {
+    uvms::testing::AllocationCounter c;
+    for (int i = 0; i < 100; ++i) step();        // RUN, 14 joints, both estimates published
+    hw.fb.joint_drive[9].heartbeat_lost = true;  // arm b drive: FAULT and hold
+    for (int i = 0; i < 10; ++i) step();
+    EXPECT_EQ(c.count(), 0u) << "heap allocations in DaemonCore::cycle";
+  }
+  EXPECT_EQ(core->mode(), Mode::Fault);
+  EXPECT_TRUE(jointsZero());
+}
+
 // ---- LCM I/O: decoding and validation of incoming messages ----
 
 class Io : public ::testing::Test {
@@ -554,4 +622,45 @@ TEST_F(Io, LockstepTicksAdvanceTheClockInOrder) {
   EXPECT_EQ(a.seq, 1);
   ASSERT_TRUE(lcm->ticks().pop(a));
   EXPECT_EQ(a.seq, 2);
+}
+
+TEST(IoDual, VehicleStateCarriesBothArmsAndTheirObjectEstimates) {
+  control::Controller ctl(kConfig + "/mission_dual.yaml");
+  auto io = std::make_unique<Handoff>();
+  DaemonConfig cfg = loadDaemonConfig(kConfig + "/uvmsd_dual_hil.yaml");
+  cfg.lcm.url = "memq://";
+  ManualClock clock;
+  LcmIo lio(cfg, *io, clock, nullptr, ctl, LoopInfo{});
+  std::vector<uvms_msgs::vehicle_state_t> got;
+  struct Sink {
+    std::vector<uvms_msgs::vehicle_state_t>* out;
+    void on(const lcm::ReceiveBuffer*, const std::string&, const uvms_msgs::vehicle_state_t* m) {
+      out->push_back(*m);
+    }
+  } sink{&got};
+  lio.lcm().subscribe(cfg.lcm.channels.state, &Sink::on, &sink);
+  CycleSample s;
+  s.nq = 14;
+  for (int i = 0; i < 14; ++i) s.q[i] = 0.1 * i;
+  s.n_tool_estimates = 2;
+  for (int a = 0; a < 2; ++a) {
+    s.tool_estimate_position[a][0] = 1.0 + a;
+    s.tool_estimate_orientation[a][0] = 1.0;
+  }
+  s.tool_position[0] = 1.5;
+  s.constraint_residual = 3e-9;
+  ASSERT_TRUE(io->cycles.push(s));
+  lio.flushOutgoing();
+  while (lio.lcm().handleTimeout(0) > 0) {
+  }
+  ASSERT_EQ(got.size(), 1u);
+  const uvms_msgs::vehicle_state_t& v = got[0];
+  EXPECT_EQ(v.n_arms, 2);
+  EXPECT_EQ(v.arm_dof, (std::vector<std::int16_t>{7, 7}));
+  EXPECT_EQ(v.n_q, 14);
+  EXPECT_DOUBLE_EQ(v.q[13], 1.3);
+  ASSERT_EQ(v.n_tool_estimates, 2);
+  EXPECT_DOUBLE_EQ(v.tool_pose_per_arm[1].position[0], 2.0);
+  EXPECT_DOUBLE_EQ(v.tool_pose.position[0], 1.5);
+  EXPECT_DOUBLE_EQ(v.constraint_residual, 3e-9);
 }

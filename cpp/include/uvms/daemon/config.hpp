@@ -1,4 +1,5 @@
-// uvmsd configuration (YAML; config/uvmsd_single.yaml documents every key). Loading validates every key
+// uvmsd configuration (YAML; config/uvmsd_single.yaml documents every key, config/uvmsd_dual.yaml the
+// per-arm buses of `can.arms`). Loading validates every key
 // and throws std::invalid_argument "FILE: KEY: problem" (unknown keys included). Referenced files
 // (mission, vehicle actuation) resolve relative to the configuration file's directory.
 #pragma once
@@ -26,9 +27,17 @@ struct DriveGroupConfig {
   double heartbeat_timeout_s = 0.1;
 };
 
+// The joint drives of one CAN bus: `can.arm` (one bus for every joint of the mission model, in its
+// order) or one entry of `can.arms` (one bus per arm of the vehicle file, as on a dual-arm vehicle).
+struct ArmDrivesConfig {
+  std::string arm;  // the vehicle file's arm name (can.arms); empty for can.arm: every joint, in order
+  std::string key;  // "can.arm" or "can.arms[i]", to name this group in error messages
+  DriveGroupConfig drives;
+  std::vector<JointAxisConfig> joints;  // in the order of the URDF chain(s)
+};
+
 struct CanConfig {
-  DriveGroupConfig arm;
-  std::vector<JointAxisConfig> joints;  // in the mission model's joint order
+  std::vector<ArmDrivesConfig> arms;  // can.arm: one entry; can.arms: one per arm
   DriveGroupConfig thrusters;
   double thruster_velocity_counts_per_rad_s = 1.0;  // unit of 0x60FF on the thruster drives
   std::vector<int> thruster_node_ids;               // per thruster of the vehicle file, in its order
@@ -36,6 +45,11 @@ struct CanConfig {
   bool reset_communication = true;
   double boot_wait_s = 1.0;
   double startup_timeout_s = 5.0;
+  int numJoints() const noexcept {
+    int n = 0;
+    for (const ArmDrivesConfig& a : arms) n += int(a.joints.size());
+    return n;
+  }
 };
 
 struct LcmChannels {

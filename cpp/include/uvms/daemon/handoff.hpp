@@ -12,6 +12,7 @@ namespace uvms::daemon {
 constexpr int kMaxTaskRows = 160;
 constexpr int kMaxTasks = 24;
 constexpr int kMaxLevels = 16;
+constexpr int kMaxArms = 4;
 
 struct NavSample {
   double t_rx = 0.0;  // daemon time of reception
@@ -71,7 +72,12 @@ struct CycleSample {
   double thruster_speed_cmd[kMaxThrusters] = {};
   double vehicle_position[3] = {}, vehicle_orientation[4] = {1, 0, 0, 0};
   double vehicle_velocity_cmd[6] = {};
+  // The object frame: with one arm its tool frame; with several the mean of the per-arm estimates (the
+  // frame the object task drives to the goal, algorithm.md 6), which are sent too (closed-chain check).
   double tool_position[3] = {}, tool_orientation[4] = {1, 0, 0, 0};
+  int n_tool_estimates = 0;  // 0 with one arm, else one per arm
+  double tool_estimate_position[kMaxArms][3] = {}, tool_estimate_orientation[kMaxArms][4] = {};
+  double constraint_residual = 0.0;  // two arms: |Ja qdot_a - Jb qdot_b| of the joint command (eqs. 1-3)
   double goal_position_error[3] = {}, goal_orientation_error[3] = {};
   // tasks (rows concatenated in task order)
   int n_tasks = 0;

@@ -1,0 +1,93 @@
+# uvmsd configuration for the dual-arm UVMS (Girona-500-class I-AUV, two 7-DOF arms rigidly holding one
+# object, algorithm.md 6; one CAN bus per arm).
+# `uvmsd --check-config config/uvmsd_dual.yaml` validates this file, the mission and the vehicle file.
+# Relative paths resolve against this file's directory. Units: s, Hz, rad, m.
+agent_id: 0
+mission: mission_dual.yaml          # control::Controller: model, tasks, hierarchy, actions
+# vehicle: vehicle_dual.yaml        # thrusters + velocity controller; default: the mission's vehicle file
+
+loop:
+  rate_hz: 100                      # control rate (SYNC period of the drives); sustains 1000
+  realtime:
+    sched_fifo: true                # SCHED_FIFO for the control thread (needs root / CAP_SYS_NICE)
+    priority: 80
+    lock_memory: true               # mlockall(MCL_CURRENT | MCL_FUTURE)
+    cpu: -1                         # pin the control thread to this CPU (-1: no pinning)
+
+clock:
+  mode: monotonic                   # monotonic (vehicle) | lockstep (time from a simulator over LCM)
+
+lcm:
+  url: "udpm://239.255.76.67:7667?ttl=0"
+  status_rate_hz: 10                # daemon_status_t
+  telemetry_rate_hz: 0              # vehicle_state_t / task_state_t / action_state_t; 0 = every cycle
+  publish_tasks: true
+  channels:
+    supervisor: UVMS_SUPERVISOR     # supervisor_command_t in (also the supervisor heartbeat)
+    navigation: UVMS_NAV            # navigation_t in
+    status: UVMS_DAEMON_STATUS      # daemon_status_t out
+    faults: UVMS_FAULT              # fault_report_t out
+    state: UVMS_STATE               # vehicle_state_t out
+    tasks: UVMS_TASKS               # task_state_t out
+    action: UVMS_ACTION             # action_state_t out
+    clock: UVMS_CLOCK               # lockstep_t in (lockstep only)
+    clock_ack: UVMS_CLOCK_ACK       # lockstep_t out (lockstep only)
+
+timeouts:
+  navigation_s: 0.5                 # no valid navigation for this long -> HOLD
+  supervisor_s: 2.0                 # no supervisor message for this long -> HOLD
+  startup_s: 15.0                   # drives not operational after this long -> FAULT
+
+supervisor:
+  required: true                    # false: a silent supervisor does not hold the vehicle
+  auto_run: false                   # true: RUN without waiting for a supervisor RUN command
+
+hold:                               # pose hold (HOLD and FAULT): body velocity reference from the pose error
+  position_gain: 0.5                # 1/s
+  orientation_gain: 0.5             # 1/s
+  max_linear_speed: 0.2             # m/s
+  max_angular_speed: 0.2            # rad/s
+
+feedback:                           # plausibility of the measurements
+  joint_margin_rad: 0.05            # joint positions beyond the URDF limits by more than this are invalid
+  max_position_m: 10000             # navigation position norm
+  max_linear_speed: 5.0             # navigation body velocity norms
+  max_angular_speed: 5.0
+
+can:
+  sdo_timeout_s: 0.05
+  reset_communication: true         # NMT reset communication at start, wait for the boot-ups
+  boot_wait_s: 1.0
+  startup_timeout_s: 5.0
+  arms:                             # one CAN bus per arm (can.arm instead: one bus for every joint)
+    - arm: a                        # the vehicle file's arm name; its joints in the URDF chain order
+      bus: socketcan:can0
+      heartbeat_period_ms: 20
+      heartbeat_timeout_s: 0.1
+      joints:                       # 62832 counts/rev at the output
+        - {name: a_arm_joint1, node_id: 1, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint2, node_id: 2, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint3, node_id: 3, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint4, node_id: 4, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint5, node_id: 5, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint6, node_id: 6, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: a_arm_joint7, node_id: 7, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+    - arm: b
+      bus: socketcan:can1
+      heartbeat_period_ms: 20
+      heartbeat_timeout_s: 0.1
+      joints:                       # node ids may repeat on another bus; distinct here so that --can can
+                                    # put every drive on one bus (HIL)
+        - {name: b_arm_joint1, node_id: 21, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint2, node_id: 22, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint3, node_id: 23, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint4, node_id: 24, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint5, node_id: 25, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint6, node_id: 26, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+        - {name: b_arm_joint7, node_id: 27, counts_per_rad: 10000, velocity_counts_per_rad_s: 10000}
+  thrusters:
+    bus: socketcan:can0
+    heartbeat_period_ms: 20
+    heartbeat_timeout_s: 0.1
+    velocity_counts_per_rad_s: 9.5492965855   # 0x60FF in rpm
+    node_ids: [11, 12, 13, 14, 15, 16, 17, 18]  # in the order of the vehicle file's thrusters
