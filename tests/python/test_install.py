@@ -39,7 +39,13 @@ def test_cmake_install_puts_daemon_unit_and_configs_in_place(tmp_path):
     ):
         assert (examples / f).is_file(), f"examples/{f} not installed"
     # The installed set is self-contained: the installed binary validates the installed configuration.
-    for cfg in (top / "etc" / "uvms" / "uvmsd.yaml", examples / "uvmsd_hil.yaml", examples / "uvmsd_coop.yaml"):
+    for cfg in (
+        top / "etc" / "uvms" / "uvmsd.yaml",
+        examples / "uvmsd_hil.yaml",
+        examples / "uvmsd_dual.yaml",
+        examples / "uvmsd_dual_hil.yaml",
+        examples / "uvmsd_coop.yaml",
+    ):
         r = subprocess.run([str(uvmsd), "--check-config", str(cfg)], capture_output=True, text=True)
         assert r.returncode == 0, r.stdout + r.stderr
         assert "OK" in r.stdout + r.stderr
