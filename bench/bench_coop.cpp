@@ -1,21 +1,24 @@
-// One cooperative agent cycle (algorithm.md 8.4): kinematics, every task, FIRST_RUN and SECOND_RUN,
-// mu and H, combination with the partner's last proposal, re-tune qdot = rho + P xdot_c,
-// v = S^-1 (xdot_c - J qdot), scale factor. Link I/O is not included (it is liblcm's). States come
-// from a recorded closed-loop run of the shipped 2-vehicle scenario, so activations are realistic.
-// The same program times the one-run single-vehicle cycle of the same agent (Controller::update on
-// the same states) and, for reference, engineer T's bench_cycle measures BM_CycleSingle. Run with
+// One cooperative agent cycle (algorithm.md 8.4): kinematics, every task, the law's proposal (Paper:
+// FIRST_RUN and SECOND_RUN; Constrained: the one-run solve), mu and H, combination with the partner's
+// last proposal, the law's re-tune (Paper: qdot = rho + P xdot_c, v = S^-1 (xdot_c - J qdot);
+// Constrained: the second iCAT solve under the cooperation constraint), scale factor. Link I/O is not
+// included (it is liblcm's). States come from a recorded closed-loop run of the shipped 2-vehicle scenario,
+// so activations are realistic. The same program times the one-run single-vehicle cycle of the same agent
+// (Controller::update on the same states) and, for reference, engineer T's bench_cycle measures
+// BM_CycleSingle. Run with
 //   build/<dir>/bench/bench_coop --benchmark_repetitions=10 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
 #include <string>
 #include <vector>
 
-#include "uvms/coop/scenario.hpp"
+#include "uvms/sim/coop_scenario.hpp"
 
 namespace {
 
 using namespace uvms;
 using namespace uvms::coop;
+using namespace uvms::sim;
 
 std::string cfg(const std::string& f) {
   return std::string(UVMS_SOURCE_DIR) + "/config/" + f;
@@ -40,22 +43,30 @@ Recorded record(const std::string& scenario, const std::string& policy, double d
   return r;
 }
 
-void coopCycle(benchmark::State& st, const std::string& policy, const std::string& optimum = "") {
+void coopCycle(benchmark::State& st, const std::string& policy, const std::string& law) {
   const Recorded rec = record("coop_2.yaml", policy, 60.0);
   // A fresh 2-agent pair: agent 0 is timed; agent 1's proposals reach it over a zero-latency
-  // acoustic link once, then are held (ZOH) - the combination costs the same.
+  // acoustic link once, then are held (ZOH) - the combination costs the same. The partner's recorded
+  // position arrives every cycle as its message (decoded and validated by the exchange); the
+  // exchange timeout is off so that the agent never fades.
+  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
+  sc.exchange_timeout = 1e9;
   ScenarioOptions o;
   o.policy = policy;
-  o.optimum = optimum;
+  o.law = law;
   o.duration = 1.0;
-  CoopScenario s(loadScenario(cfg("coop_2.yaml")), o);
+  CoopScenario s(sc, o);
   s.run(10);
   CoopAgent& a = s.agent(0);
+  ExchangeConfig pc = s.agent(1).exchange().config();
+  Exchange partner(pc);
   std::size_t k = 0, failures = 0;
   double t = 0.1;
+  int32_t slot = s.stepsDone();
   for (auto _ : st) {
-    a.setPartnerPositions(&rec.partner[k], 1);
-    Status r = a.optimise(t, rec.self[k]);
+    partner.packPosition(slot - 1, t, rec.partner[k]);
+    a.exchange().receive(partner.positionChannel().c_str(), partner.positionBytes(), partner.positionSize());
+    Status r = a.optimise(t, rec.self[k], slot++);
     if (ok(r)) r = a.coordinate();
     if (ok(r)) r = a.finish();
     failures += !ok(r);
@@ -67,17 +78,19 @@ void coopCycle(benchmark::State& st, const std::string& policy, const std::strin
 }
 
 void BM_CoopAgentCycleWeighted(benchmark::State& st) {
-  coopCycle(st, "weighted");
+  coopCycle(st, "weighted", "paper");
 }
 void BM_CoopAgentCycleMean(benchmark::State& st) {
-  coopCycle(st, "mean");
+  coopCycle(st, "mean", "paper");
 }
 void BM_CoopAgentCycleProjected(benchmark::State& st) {
-  coopCycle(st, "projected");
+  coopCycle(st, "projected", "paper");
 }
-// The paper's second-run optimum instead of the shipped one_run (no extra one-run solve).
-void BM_CoopAgentCycleWeightedTwoRunOptimum(benchmark::State& st) {
-  coopCycle(st, "weighted", "two_run");
+void BM_CoopAgentCycleWeightedConstrained(benchmark::State& st) {
+  coopCycle(st, "weighted", "constrained");
+}
+void BM_CoopAgentCycleProjectedConstrained(benchmark::State& st) {
+  coopCycle(st, "projected", "constrained");
 }
 
 // The same agent's hierarchy solved in one run (Controller::update: kinematics, tasks, iCAT).
@@ -120,7 +133,8 @@ void BM_CombineProjected(benchmark::State& st) {
 BENCHMARK(BM_CoopAgentCycleWeighted);
 BENCHMARK(BM_CoopAgentCycleMean);
 BENCHMARK(BM_CoopAgentCycleProjected);
-BENCHMARK(BM_CoopAgentCycleWeightedTwoRunOptimum);
+BENCHMARK(BM_CoopAgentCycleWeightedConstrained);
+BENCHMARK(BM_CoopAgentCycleProjectedConstrained);
 BENCHMARK(BM_SingleVehicleOneRunSameStates);
 BENCHMARK(BM_CombineProjected)->Arg(2)->Arg(3)->Arg(8);
 BENCHMARK_MAIN();

@@ -1,13 +1,15 @@
 // Python bindings of the coop component (uvms._core.coop): exchange codec and validation, coordination
-// policies, and the N-agent cooperative scenario runner with its per-agent records and metrics.
+// policies, and the N-agent cooperative scenario runner of the sim component (sim/coop_scenario.hpp)
+// with its per-agent records and metrics.
 // Configuration errors (std::invalid_argument) arrive in Python as ValueError.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "uvms/coop/agent.hpp"
 #include "uvms/coop/messages.hpp"
 #include "uvms/coop/policy.hpp"
-#include "uvms/coop/scenario.hpp"
+#include "uvms/sim/coop_scenario.hpp"
 
 namespace py = pybind11;
 
@@ -16,6 +18,13 @@ namespace uvms::python {
 namespace {
 
 using namespace uvms::coop;
+using sim::AgentMetrics;
+using sim::AgentRecords;
+using sim::CoopScenario;
+using sim::loadScenario;
+using sim::ScenarioConfig;
+using sim::ScenarioMetrics;
+using sim::ScenarioOptions;
 
 Matrix cols(const Matrix& M, int n) {
   return M.leftCols(n).transpose();
@@ -38,6 +47,7 @@ py::dict countersDict(const ExchangeCounters& c) {
   d["missing"] = c.missing;
   d["scale_held"] = c.scale_held;
   d["scale_missing"] = c.scale_missing;
+  d["positions_accepted"] = c.positions_accepted;
   return d;
 }
 
@@ -82,6 +92,33 @@ py::dict metricsDict(const CoopScenario& s) {
   d["bytes_per_exchange_message"] = s.bytesPerExchangeMessage();
   d["bytes_per_scale_message"] = scaleEncodedSize();
   d["exchange_messages_logged"] = s.exchangeMessagesLogged();
+  d["bytes_per_position_message"] = positionEncodedSize();
+  return d;
+}
+
+// The per-agent figures (coop_scenario.hpp AgentMetrics); NaN where a figure is undefined.
+py::dict agentMetricsDict(const CoopScenario& s, int i) {
+  const AgentMetrics& m = s.metrics().agent[static_cast<std::size_t>(i)];
+  const control::Controller& c = s.agent(i).controller();
+  py::dict d;
+  d["id"] = m.id;
+  d["final_position_error_m"] = m.final_position_error_m;
+  d["final_orientation_error_rad"] = m.final_orientation_error_rad;
+  d["time_to_1cm_s"] = m.time_to_1cm_s;
+  d["mean_speed_mps"] = m.mean_speed_mps;
+  d["mean_ref_speed_mps"] = m.mean_ref_speed_mps;
+  d["speed_ratio"] = m.speed_ratio;
+  d["min_joint_margin_rad"] = m.min_joint_margin_rad;
+  d["max_tilt_rad"] = m.max_tilt_rad;
+  d["max_safety_row_violation"] = m.max_safety_row_violation;
+  py::dict v;
+  v["task"] = m.violation_task >= 0 ? c.task(m.violation_task).name() : std::string();
+  v["row"] = m.violation_row;
+  v["t"] = m.violation_t;
+  d["violation"] = v;
+  py::dict act;
+  for (const auto& [name, a] : m.final_safety_activations) act[py::str(name)] = Vector(a);
+  d["final_safety_activations"] = act;
   return d;
 }
 
@@ -107,6 +144,9 @@ py::dict recordsDict(const CoopScenario& s, int i) {
   d["tilt"] = Vector(r.tilt.head(n));
   d["partners_fresh"] = Eigen::VectorXi(r.partners_fresh.head(n));
   d["status"] = Eigen::VectorXi(r.status.head(n));
+  d["partner_positions"] = Eigen::VectorXi(r.partner_positions.head(n));
+  d["mode"] = Eigen::VectorXi(r.mode.head(n));
+  d["fade"] = Vector(r.fade.head(n));
   const CoopAgent& a = s.agent(i);
   d["exchange"] = countersDict(a.exchange().counters());
   d["link"] = linkDict(s.link(i).counters());
@@ -124,6 +164,9 @@ void bindCoop(py::module_& m) {
       "Encoded LCM size in bytes of one exchange message of the policy (mean 62, weighted 70, projected "
       "238)");
   m.def("scale_encoded_size", &scaleEncodedSize, "Encoded size in bytes of the scale-factor message (22)");
+  m.def("position_encoded_size", &positionEncodedSize,
+        "Encoded size in bytes of the vehicle-position message coop_position_t (46)");
+  m.attr("LAWS") = py::make_tuple(lawName(Law::Paper), lawName(Law::Constrained));
 
   py::class_<Exchange>(m, "Exchange",
                        "One agent's exchange endpoint: encodes own messages, validates received ones")
@@ -139,6 +182,16 @@ void bindCoop(py::module_& m) {
            py::arg("object"), py::arg("self_id"), py::arg("partners"), py::arg("policy") = "weighted")
       .def_property_readonly("twist_channel", &Exchange::twistChannel)
       .def_property_readonly("scale_channel", &Exchange::scaleChannel)
+      .def_property_readonly("position_channel", &Exchange::positionChannel)
+      .def(
+          "pack_position",
+          [](Exchange& e, int seq, double t, const Vector3& p) {
+            const Status s = e.packPosition(seq, t, p);
+            if (!ok(s)) throw std::invalid_argument(std::string("pack_position: ") + toString(s));
+            return py::bytes(reinterpret_cast<const char*>(e.positionBytes()),
+                             static_cast<std::size_t>(e.positionSize()));
+          },
+          py::arg("seq"), py::arg("t"), py::arg("position"))
       .def(
           "pack_proposal",
           [](Exchange& e, int seq, const Vector6& xdot, double mu, const Matrix6& H) {
@@ -226,13 +279,14 @@ void bindCoop(py::module_& m) {
 
   py::class_<CoopScenario>(m, "Scenario",
                            "N-agent cooperative transport run (synchronous cycle, LCM-encoded exchange)")
-      .def(py::init([](const std::string& path, int agents, const std::string& policy, double dt,
-                       double duration, const std::optional<Eigen::Matrix4d>& goal,
+      .def(py::init([](const std::string& path, int agents, const std::string& policy, const std::string& law,
+                       double dt, double duration, const std::optional<Eigen::Matrix4d>& goal,
                        const std::string& log_path) {
              ScenarioConfig cfg = loadScenario(path);
              ScenarioOptions o;
              o.agents = agents;
              o.policy = policy;
+             o.law = law;
              o.dt = dt;
              o.duration = duration;
              o.log_path = log_path;
@@ -242,8 +296,9 @@ void bindCoop(py::module_& m) {
              }
              return std::make_unique<CoopScenario>(cfg, o);
            }),
-           py::arg("path"), py::arg("agents") = -1, py::arg("policy") = "", py::arg("dt") = -1.0,
-           py::arg("duration") = -1.0, py::arg("goal") = std::nullopt, py::arg("log_path") = "")
+           py::arg("path"), py::arg("agents") = -1, py::arg("policy") = "", py::arg("law") = "",
+           py::arg("dt") = -1.0, py::arg("duration") = -1.0, py::arg("goal") = std::nullopt,
+           py::arg("log_path") = "")
       .def("step", [](CoopScenario& s) { return std::string(toString(s.step())); })
       .def(
           "run",
@@ -266,6 +321,8 @@ void bindCoop(py::module_& m) {
                              })
       .def_property_readonly(
           "policy", [](const CoopScenario& s) { return std::string(policyName(s.config().policy.kind)); })
+      .def_property_readonly("law",
+                             [](const CoopScenario& s) { return std::string(lawName(s.config().law)); })
       .def_property_readonly("goal", [](const CoopScenario& s) { return Eigen::Matrix4d(s.goal().matrix()); })
       .def_property_readonly("object_start",
                              [](const CoopScenario& s) { return Eigen::Matrix4d(s.objectStart().matrix()); })
@@ -275,7 +332,10 @@ void bindCoop(py::module_& m) {
       .def_property_readonly("goal_tolerance_rad",
                              [](const CoopScenario& s) { return s.config().goal_tolerance_rad; })
       .def_property_readonly("metrics", &metricsDict)
-      .def("records", &recordsDict, py::arg("index"), "Per-cycle records of agent `index` (0-based)");
+      .def("records", &recordsDict, py::arg("index"), "Per-cycle records of agent `index` (0-based)")
+      .def("agent_metrics", &agentMetricsDict, py::arg("index"),
+           "Per-agent figures of agent `index` (0-based) as of the last step (coop_scenario.hpp "
+           "AgentMetrics)");
 }
 
 }  // namespace uvms::python

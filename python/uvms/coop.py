@@ -1,11 +1,14 @@
 """Cooperative transport by N >= 2 UVMS agents (algorithm.md section 8), over the C++ scenario runner.
 
-Each agent is its own controller (own model, own object-pose estimate, own hierarchy) running the
-two-run scheme; the agents exchange only encoded LCM messages (six numbers plus agent id and sequence
-number per cycle for the paper's policy, seven with mu, 28 for the extended policy, and one scale
-factor), in this process over LCM memq:// or over the simulated acoustic link.
+Each agent is its own controller (own model, own object-pose estimate, own hierarchy) running one of
+the two cooperative laws (``paper``: the two-run scheme of the paper's eqs. 11-14; ``constrained``: a
+one-run proposal re-tuned by a second iCAT solve under the cooperation constraint, algorithm.md 8.3
+R-b); the agents exchange only encoded LCM messages (six numbers plus agent id and sequence number per
+cycle for the paper's policy, seven with mu, 28 for the extended policy, one scale factor, and the
+vehicle position every position_period), in this process over LCM memq:// or over the simulated
+acoustic link.
 
-    run = CoopRun(agents=2, policy="weighted", log_path="out/log.lcm")
+    run = CoopRun(agents=2, policy="weighted", law="constrained", log_path="out/log.lcm")
     run.run()
     summary = run.summary()      # the summary.json content
     run.write(out_dir)           # summary.json, plots per agent and of the object path
@@ -29,10 +32,12 @@ Scenario = _coop.Scenario
 Exchange = _coop.Exchange
 encoded_size = _coop.encoded_size
 scale_encoded_size = _coop.scale_encoded_size
+position_encoded_size = _coop.position_encoded_size
 combine = _coop.combine
 admissible_subspace = _coop.admissible_subspace
 
 POLICIES = ("mean", "weighted", "projected")
+LAWS = tuple(_coop.LAWS)
 SHIPPED = {2: "coop_2.yaml", 3: "coop_3.yaml"}
 
 
@@ -43,6 +48,11 @@ def scenario_config(agents: int) -> Path:
             f"no shipped scenario for {agents} agents (shipped: {sorted(SHIPPED)}); pass --config"
         )
     return config_dir() / SHIPPED[agents]
+
+
+def _finite_or_none(x: float) -> float | None:
+    """JSON has no NaN: an undefined figure (e.g. never below 1 cm) is null."""
+    return float(x) if np.isfinite(x) else None
 
 
 def _first_inside(t: np.ndarray, inside: np.ndarray) -> float | None:
@@ -61,6 +71,7 @@ class CoopRun:
         agents: int = 2,
         policy: str | None = None,
         config: str | os.PathLike | None = None,
+        law: str | None = None,
         goal: Sequence[float] | None = None,
         dt: float | None = None,
         duration: float | None = None,
@@ -70,12 +81,15 @@ class CoopRun:
             raise ValueError(f"at least 2 agents are needed, got {agents}")
         if policy is not None and policy not in POLICIES:
             raise ValueError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
+        if law is not None and law not in LAWS:
+            raise ValueError(f"unknown law '{law}' (known: {', '.join(LAWS)})")
         self.config = Path(config) if config is not None else scenario_config(agents)
         self.log_path = Path(log_path) if log_path is not None else None
         self.scenario = Scenario(
             str(self.config),
             agents=agents,
             policy=policy or "",
+            law=law or "",
             dt=dt if dt is not None else -1.0,
             duration=duration if duration is not None else -1.0,
             goal=goal_matrix(goal) if goal is not None else None,
@@ -101,9 +115,14 @@ class CoopRun:
     def records(self) -> list[dict[str, Any]]:
         return [self.scenario.records(i) for i in range(self.scenario.num_agents)]
 
+    def agent_metrics(self) -> list[dict[str, Any]]:
+        """Per-agent figures of the run (C++ AgentMetrics, cpp/include/uvms/sim/coop_scenario.hpp)."""
+        return [self.scenario.agent_metrics(i) for i in range(self.scenario.num_agents)]
+
     def summary(self) -> dict[str, Any]:
-        """summary.json: per-agent final errors (each from its own estimate) and the cooperation metrics,
-        plus the single-vehicle keys evaluated over all agents (worst case)."""
+        """summary.json: per-agent final errors (each from its own estimate), the per-agent figures of
+        the law comparison (README, "Cooperative laws") and the cooperation metrics, plus the
+        single-vehicle keys evaluated over all agents (worst case)."""
         s = self.scenario
         m = s.metrics
         recs = self.records()
@@ -127,12 +146,31 @@ class CoopRun:
             ydot_step = max(ydot_step, float(np.linalg.norm(y - prev, axis=1).max()))
             margin = min(margin, float(np.minimum(r["q"] - r["q_min"], r["q_max"] - r["q"]).min()))
         xc = recs[0]["xc"]
+        am = {i: a for i, a in zip(ids, self.agent_metrics())}
+
+        def per_agent(key: str) -> dict[str, float | None]:
+            return {i: _finite_or_none(a[key]) for i, a in am.items()}
+
         out: dict[str, Any] = {
             "scenario": "coop",
             "agents": [int(i) for i in ids],
             "policy": s.policy,
+            "law": s.law,
             "final_position_error_m": ep,
             "final_orientation_error_rad": eo,
+            # per agent: see AgentMetrics in cpp/include/uvms/sim/coop_scenario.hpp for the definitions
+            "time_to_1cm_s": per_agent("time_to_1cm_s"),
+            "mean_speed_mps": per_agent("mean_speed_mps"),
+            "mean_ref_speed_mps": per_agent("mean_ref_speed_mps"),
+            "speed_ratio": per_agent("speed_ratio"),
+            "min_joint_margin_rad": per_agent("min_joint_margin_rad"),
+            "max_tilt_rad": per_agent("max_tilt_rad"),
+            "max_safety_row_violation": per_agent("max_safety_row_violation"),
+            "safety_row_violation_at": {i: a["violation"] for i, a in am.items()},
+            "final_safety_activations": {
+                i: {name: [float(x) for x in v] for name, v in a["final_safety_activations"].items()}
+                for i, a in am.items()
+            },
             "max_object_twist_mismatch": float(m["max_object_twist_mismatch"]),
             "max_estimate_drift_m": float(m["max_estimate_drift_m"]),
             "max_estimate_drift_rad": float(m["max_estimate_drift_rad"]),
@@ -140,6 +178,7 @@ class CoopRun:
             "vvd_min_distance_m": float(m["vvd_min_distance_m"]),
             "bytes_per_exchange_message": int(m["bytes_per_exchange_message"]),
             "bytes_per_scale_message": int(m["bytes_per_scale_message"]),
+            "bytes_per_position_message": int(m["bytes_per_position_message"]),
             "exchange_messages_logged": int(m["exchange_messages_logged"]),
             "max_common_velocity_step": float(m["max_xc_step"]),
             "max_projection_halves_mismatch": float(m["max_halves_mismatch"]),
@@ -147,11 +186,11 @@ class CoopRun:
             "final_common_velocity_norm": float(np.linalg.norm(xc[-1])),
             "exchange": {i: r["exchange"] for i, r in zip(ids, recs)},
             "link": {i: r["link"] for i, r in zip(ids, recs)},
-            # single-vehicle keys, over all agents
-            "min_joint_margin_rad": margin,
-            "max_tilt_rad": tilt_max,
+            # single-vehicle keys, over all agents (the per-agent min_joint_margin_rad / max_tilt_rad above)
+            "min_joint_margin_all_rad": margin,
+            "max_tilt_all_rad": tilt_max,
             "max_tilt_after_2s_rad": float(m["max_tilt_after_2s_rad"]),
-            "tilt_bound_rad": float(s.tilt_bound),
+            "tilt_bound_rad": _finite_or_none(s.tilt_bound),
             "max_velocity_step": ydot_step,
             "time_to_goal_s": _first_inside(t, inside),
             "reached": bool(inside[-1]),

@@ -12,17 +12,25 @@ from .cli import EXIT_ERROR, EXIT_OK, EXIT_USAGE, _Progress, add_run_options
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "coop",
-        help="N vehicles carrying one object, exchanging six numbers per cycle over LCM (issue 4)",
-        description="Cooperative transport: each vehicle runs its own two-run controller and the agents "
-        "exchange only encoded LCM messages (LCM memq:// in this process, or the simulated acoustic link "
-        "of the scenario YAML). Writes log.lcm (all agents and every exchanged message), summary.json and "
-        "plots (per agent and the object path) into --out.",
+        help="N vehicles carrying one object, exchanging six numbers per cycle over LCM",
+        description="Cooperative transport (algorithm.md 8): each vehicle runs its own controller and "
+        "cooperative law, and the agents exchange only encoded LCM messages (LCM memq:// in this "
+        "process, or the simulated acoustic link of the scenario YAML), the vehicle positions for the "
+        "vehicle-distance task included. Writes log.lcm (all agents and every exchanged message), "
+        "summary.json and plots (per agent and the object path) into --out.",
     )
     p.add_argument("--agents", type=int, default=2, help="number of vehicles (2 or 3 shipped; default 2)")
     p.add_argument(
         "--policy",
         choices=("mean", "weighted", "projected"),
         help="common-velocity rule (default: the scenario's, weighted)",
+    )
+    p.add_argument(
+        "--law",
+        choices=("paper", "constrained"),
+        help="cooperative law: paper = second-run proposal and closed-form re-tune (paper eqs. 11-14); "
+        "constrained = one-run proposal and a re-tune under the cooperation constraint (algorithm.md "
+        "8.3 R-b). Default: the scenario's (config/README.md says why)",
     )
     add_run_options(
         p,
@@ -35,6 +43,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.set_defaults(func=run_coop)
     return p
+
+
+def _fmt(x: float | None, unit: str = "") -> str:
+    return "never" if x is None else f"{x:.3g}{(' ' + unit) if unit else ''}"
 
 
 def run_coop(args: argparse.Namespace) -> int:
@@ -59,6 +71,7 @@ def run_coop(args: argparse.Namespace) -> int:
         run = coop.CoopRun(
             agents=args.agents,
             policy=args.policy,
+            law=args.law,
             config=args.config,
             goal=args.goal,
             dt=args.dt,
@@ -75,7 +88,8 @@ def run_coop(args: argparse.Namespace) -> int:
     s = run.summary()
     if not args.quiet:
         print(
-            f"coop mission: {len(s['agents'])} agents, policy {s['policy']}, {s['steps']} cycles of "
+            f"coop mission: {len(s['agents'])} agents, policy {s['policy']}, law {s['law']}, "
+            f"{s['steps']} cycles of "
             f"{s['dt']} s in {s['wall_time_s']:.2f} s; "
             f"{s['bytes_per_exchange_message']} bytes per exchange message"
         )
@@ -84,7 +98,9 @@ def run_coop(args: argparse.Namespace) -> int:
             print(
                 f"  agent {a}: final object error {s['final_position_error_m'][k]:.4g} m / "
                 f"{s['final_orientation_error_rad'][k]:.4g} rad (own estimate), rejected messages "
-                f"{s['exchange'][k]['rejected']}, held {s['exchange'][k]['held']}"
+                f"{s['exchange'][k]['rejected']}, held {s['exchange'][k]['held']}; time to 1 cm "
+                f"{_fmt(s['time_to_1cm_s'][k], 's')}, speed ratio {_fmt(s['speed_ratio'][k])}, worst "
+                f"safety-row violation {s['max_safety_row_violation'][k]:.3g}"
             )
         print(
             f"  max object-twist mismatch {s['max_object_twist_mismatch']:.3g}, max estimate drift "

@@ -283,13 +283,31 @@ void Controller::setGoal(const Isometry& wTg) noexcept {
 }
 
 Status Controller::setPartnerPositions(const Vector3* positions, int count) noexcept {
+  return setPartnerPositions(positions, nullptr, count);
+}
+
+Status Controller::setPartnerPositions(const Vector3* positions, const bool* missing, int count) noexcept {
   if (count < 0 || count > tasks::kMaxPartners || (count > 0 && positions == nullptr))
     return Status::InvalidArgument;
   for (int i = 0; i < count; ++i)
-    if (!positions[i].allFinite()) return Status::NonFiniteInput;
-  for (int i = 0; i < count; ++i) impl_->ctx.partner_position[static_cast<std::size_t>(i)] = positions[i];
+    if (!(missing != nullptr && missing[i]) && !positions[i].allFinite()) return Status::NonFiniteInput;
+  for (int i = 0; i < tasks::kMaxPartners; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const bool gone = i >= count || (missing != nullptr && missing[i]);
+    impl_->ctx.partner_missing[k] = gone;
+    if (!gone) impl_->ctx.partner_position[k] = positions[i];
+  }
   impl_->ctx.num_partners = count;
   return Status::Ok;
+}
+
+int Controller::partnerSlots() const noexcept {
+  int slots = 0;
+  for (int i = 0; i < numTasks(); ++i) {
+    const int s = task(i).partnerSlots();
+    if (s > 0 && (slots == 0 || s < slots)) slots = s;
+  }
+  return slots;
 }
 
 Status Controller::prepare(double t, const UvmsState& state) noexcept {

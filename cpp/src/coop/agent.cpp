@@ -4,12 +4,15 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "uvms/coop/retune.hpp"
+#include "uvms/icat/bells.hpp"
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/icat/two_run.hpp"
 
 namespace uvms::coop {
 
 namespace {
+
 ExchangeConfig exchangeConfig(const AgentConfig& c) {
   ExchangeConfig e;
   e.object = c.object;
@@ -18,10 +21,59 @@ ExchangeConfig exchangeConfig(const AgentConfig& c) {
   e.policy = c.policy.kind;
   return e;
 }
+
+void checkTiming(const AgentConfig& c, const std::string& where) {
+  auto positive = [&](double v, const char* key) {
+    if (!(std::isfinite(v) && v > 0.0))
+      throw std::invalid_argument(where + key + " must be finite and > 0 (got " + std::to_string(v) + ")");
+  };
+  positive(c.period, "period");
+  positive(c.exchange_timeout, "exchange_timeout");
+  positive(c.position_period, "position_period");
+  positive(c.position_timeout, "position_timeout");
+  if (!(std::isfinite(c.transition_time) && c.transition_time >= 0.0))
+    throw std::invalid_argument(where + "transition_time must be finite and >= 0");
+  if (c.agreement_delay < 0 || c.agreement_delay > kMaxAgreementDelay)
+    throw std::invalid_argument(where + "agreement_delay must be in 0.." +
+                                std::to_string(kMaxAgreementDelay) + " (got " +
+                                std::to_string(c.agreement_delay) + ")");
+}
+
 }  // namespace
+
+Law parseLaw(const std::string& name) {
+  if (name == "paper") return Law::Paper;
+  if (name == "constrained") return Law::Constrained;
+  throw std::invalid_argument("coop law: unknown value '" + name + "' (expected paper or constrained)");
+}
+
+const char* lawName(Law l) noexcept {
+  switch (l) {
+    case Law::Paper:
+      return "paper";
+    case Law::Constrained:
+      return "constrained";
+  }
+  return "?";
+}
+
+const char* coopModeName(CoopMode m) noexcept {
+  switch (m) {
+    case CoopMode::Cooperating:
+      return "cooperating";
+    case CoopMode::FadingOut:
+      return "fading_out";
+    case CoopMode::HoldingObject:
+      return "holding_object";
+    case CoopMode::FadingIn:
+      return "fading_in";
+  }
+  return "?";
+}
 
 CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   const std::string where = cfg.mission_file + ": ";
+  checkTiming(cfg, "coop agent " + std::to_string(cfg.id) + ": ");
   ctrl_ = std::make_unique<control::Controller>(cfg.mission_file);
   const UvmsModel& m = ctrl_->model();
   if (m.numArms() != 1)
@@ -31,12 +83,29 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   if (objectTask_ < 0)
     throw std::invalid_argument(where + "tasks: no object_pose task (the shared object velocity)");
   const icat::HierarchyModel& hm = ctrl_->hierarchyModel();
-  if (hm.levelIndex(cfg.object_level) < 0)
+  const int objectLevel = hm.levelIndex(cfg.object_level);
+  if (objectLevel < 0)
     throw std::invalid_argument(where + "levels: no level named '" + cfg.object_level + "' (object level)");
   if (!cfg.vehicle_velocity_max.allFinite() || (cfg.vehicle_velocity_max.array() <= 0.0).any())
     throw std::invalid_argument(where + "vehicle_velocity_max: every entry must be finite and > 0");
+  // Every partner needs its own slot of the vehicle-distance task, else some pairs of vehicles are
+  // not kept apart at all.
+  const int slots = ctrl_->partnerSlots();
+  const int partners = static_cast<int>(cfg.partners.size());
+  if (slots > 0 && partners > slots) {
+    std::string task = "vehicle_distance";
+    for (int i = 0; i < ctrl_->numTasks(); ++i)
+      if (ctrl_->task(i).partnerSlots() == slots) task = ctrl_->task(i).name();
+    throw std::invalid_argument(where + "tasks: " + task + ": partners: " + std::to_string(slots) +
+                                " partner slots, but the agent has " + std::to_string(partners) +
+                                " partners (raise `partners` to at least " + std::to_string(partners) + ")");
+  }
   twoModel_ = std::make_unique<icat::TwoRunModel>(hm, cfg.object_level);
   two_ = std::make_unique<icat::TwoRunData>(*twoModel_, hm);
+  if (cfg.law == Law::Constrained) {
+    retuneModel_ = std::make_unique<icat::HierarchyModel>(constrainedRetuneSpec(hm, objectLevel));
+    retune_ = std::make_unique<icat::HierarchyData>(*retuneModel_);
+  }
   exchange_ = std::make_unique<Exchange>(exchangeConfig(cfg));
   coord_ = std::make_unique<Coordinator>(cfg.policy, exchange_->numAgents());
   sink_ = std::make_unique<ExchangeSink>(*exchange_);
@@ -54,6 +123,9 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   vRaw_ = Vector::Zero(6);
   cyc_.qdot = Vector::Zero(nq);
   cyc_.ydot = Vector::Zero(m.dof());
+  for (auto& p : ownHist_) p.seq = -1;
+  ownScaleSeq_.fill(-1);
+  ownScale_.fill(1.0);
 }
 
 CoopAgent::~CoopAgent() = default;
@@ -62,8 +134,11 @@ const UvmsModel& CoopAgent::model() const noexcept {
   return ctrl_->model();
 }
 
-Status CoopAgent::setPartnerPositions(const Vector3* positions, int count) noexcept {
-  return ctrl_->setPartnerPositions(positions, count);
+Status CoopAgent::setGoal(const Isometry& wTo_goal) noexcept {
+  if (!wTo_goal.matrix().allFinite()) return Status::NonFiniteInput;
+  goal_ = wTo_goal;
+  ctrl_->setGoal(goal_ * cfg_.tool_to_object.inverse());
+  return Status::Ok;
 }
 
 Status CoopAgent::fail(Status s) noexcept {
@@ -78,28 +153,66 @@ Status CoopAgent::fail(Status s) noexcept {
   return s;
 }
 
-Status CoopAgent::optimise(double t, const UvmsState& state) noexcept {
+int CoopAgent::ownEntry(int32_t slot) const noexcept {
+  int best = -1;
+  for (int i = 0; i < kOwnHistory; ++i) {
+    const int32_t q = ownHist_[static_cast<std::size_t>(i)].seq;
+    if (q < 0 || q > slot) continue;
+    if (best < 0 || q > ownHist_[static_cast<std::size_t>(best)].seq) best = i;
+  }
+  return best;
+}
+
+// Partner k of the exchange (ascending id) occupies slot k of the vehicle-distance task; a partner
+// whose newest position is older than position_timeout (or never came) leaves its slot inactive.
+void CoopAgent::feedPartnerPositions(int32_t slot) noexcept {
+  const int n = exchange_->numPartners();
+  int fresh = 0;
+  for (int k = 0; k < n; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    PartnerPosition pp;
+    const bool have = exchange_->partnerPosition(k, slot, pp) &&
+                      static_cast<double>(slot - pp.seq) * cfg_.period <= cfg_.position_timeout;
+    partnerMissing_[i] = !have;
+    partnerPos_[i] = have ? pp.position : Vector3::Zero();
+    fresh += have ? 1 : 0;
+  }
+  cyc_.partner_positions = fresh;
+  ctrl_->setPartnerPositions(partnerPos_.data(), partnerMissing_.data(), n);
+}
+
+Status CoopAgent::optimise(double t, const UvmsState& state, int32_t slot) noexcept {
   optimised_ = coordinated_ = false;
-  cyc_.seq = seq_++;  // one sequence number per cycle, whatever happens in it
   cyc_.t = t;
+  if (slot < 0 || (lastSlot_ >= 0 && slot <= lastSlot_) || !std::isfinite(t))
+    return fail(Status::InvalidArgument);
+  cyc_.seq = cyc_.slot = slot;
+  cyc_.combined_slot = slot - cfg_.agreement_delay;
+  lastSlot_ = slot;
+  if (firstSlot_ < 0) firstSlot_ = slot;
+  feedPartnerPositions(slot);
   Status s = ctrl_->prepare(t, state);
   if (!ok(s)) return fail(s);
   const UvmsData& d = ctrl_->data();
   const ArmData& arm = d.arm[0];
-  s = icat::changeOfVariables(arm.J, arm.S, two_->M, two_->Nq);
-  if (!ok(s)) return fail(s);
-  s = icat::firstRun(*twoModel_, ctrl_->hierarchyModel(), ctrl_->hierarchyData(), *two_);
-  if (!ok(s)) return fail(s);
-  s = icat::secondRun(*twoModel_, ctrl_->hierarchyModel(), ctrl_->hierarchyData(), *two_);
-  if (!ok(s)) return fail(s);
-  if (!two_->xdot.allFinite()) return fail(Status::NonFiniteInput);
-  if (cfg_.optimum == OptimumKind::OneRun) {
+  // The two-run scheme: the Paper law's proposal and re-tune, and Q~_s for the projected policy.
+  if (cfg_.law == Law::Paper || cfg_.policy.kind == PolicyKind::Projected) {
+    s = icat::changeOfVariables(arm.J, arm.S, two_->M, two_->Nq);
+    if (!ok(s)) return fail(s);
+    s = icat::firstRun(*twoModel_, ctrl_->hierarchyModel(), ctrl_->hierarchyData(), *two_);
+    if (!ok(s)) return fail(s);
+    s = icat::secondRun(*twoModel_, ctrl_->hierarchyModel(), ctrl_->hierarchyData(), *two_);
+    if (!ok(s)) return fail(s);
+    if (!two_->xdot.allFinite()) return fail(Status::NonFiniteInput);
+  }
+  if (cfg_.law == Law::Constrained) {
     s = ctrl_->solve();
     if (!ok(s)) return fail(s);
     cyc_.xstar.noalias() = arm.Jt * ctrl_->ydot();
   } else {
     cyc_.xstar = two_->xdot;
   }
+  if (!cyc_.xstar.allFinite()) return fail(Status::NonFiniteInput);
   cyc_.xref = ctrl_->taskOutput(objectTask_).reference.head<6>();
   cyc_.object_pose = arm.wTt * cfg_.tool_to_object;
   cyc_.mu = cfg_.policy.kind == PolicyKind::Mean
@@ -112,13 +225,17 @@ Status CoopAgent::optimise(double t, const UvmsState& state) noexcept {
   } else {
     cyc_.H.setIdentity();
   }
-  own_.agent_id = cfg_.id;
-  own_.seq = cyc_.seq;
-  own_.xdot = cyc_.xstar;
-  own_.mu = cyc_.mu;
-  own_.H = cyc_.H;
-  s = exchange_->packProposal(own_);
-  if (!ok(s)) return fail(s);
+  Proposal& own = ownHist_[static_cast<std::size_t>(slot % kOwnHistory)];
+  own.agent_id = cfg_.id;
+  own.seq = slot;
+  own.xdot = cyc_.xstar;
+  own.mu = cyc_.mu;
+  own.H = cyc_.H;
+  s = exchange_->packProposal(own);
+  if (!ok(s)) {
+    own.seq = -1;  // never combine what could not be sent
+    return fail(s);
+  }
   optimised_ = true;
   return Status::Ok;
 }
@@ -129,32 +246,110 @@ Status CoopAgent::sendProposal(Link& link, double t) noexcept {
                    t);
 }
 
+Status CoopAgent::sendPosition(Link& link, double t) noexcept {
+  if (!optimised_) return Status::NotConfigured;
+  const int32_t slot = cyc_.slot;
+  // Due when position_period has elapsed on the slot clock (half a period of tolerance for rounding).
+  if (lastPositionSlot_ >= 0 &&
+      static_cast<double>(slot - lastPositionSlot_) * cfg_.period < cfg_.position_period - 0.5 * cfg_.period)
+    return Status::Ok;
+  Status s = exchange_->packPosition(slot, cyc_.t, ctrl_->data().state.wTv.translation());
+  if (!ok(s)) return s;
+  s = link.send(exchange_->positionChannel().c_str(), exchange_->positionBytes(), exchange_->positionSize(),
+                t);
+  if (ok(s)) lastPositionSlot_ = slot;  // a failed send is retried in the next cycle
+  return s;
+}
+
 int CoopAgent::receive(Link& link, double t) noexcept {
   return link.receive(t, *sink_);
 }
 
+// The cooperation factor c (algorithm.md 3.5 bell, ramped from the current value, as an action
+// transition): towards 0 while some partner is silent longer than exchange_timeout, towards 1 otherwise.
+void CoopAgent::updateFade() noexcept {
+  const int32_t slot = cyc_.slot;
+  int silent = -1;
+  double silentAge = 0.0;
+  for (int k = 0; k < exchange_->numPartners(); ++k) {
+    const int32_t newest = exchange_->newestProposalSeq(k);
+    // Never heard from: silent only exchange_timeout after this agent's first cycle.
+    const int32_t since = newest >= 0 ? newest : firstSlot_;
+    const double age = std::max(0.0, static_cast<double>(slot - since) * cfg_.period);
+    if (age > cfg_.exchange_timeout && age > silentAge) {
+      silent = exchange_->partnerId(k);
+      silentAge = age;
+    }
+  }
+  const double goal = silent >= 0 ? 0.0 : 1.0;
+  if (goal != fadeGoal_) {
+    fadeStart_ = cyc_.fade;
+    fadeGoal_ = goal;
+    fadeSlot_ = slot;
+  }
+  const double tau = static_cast<double>(slot - fadeSlot_) * cfg_.period;
+  cyc_.fade = cfg_.transition_time > 0.0
+                  ? fadeStart_ + (fadeGoal_ - fadeStart_) * icat::incBell(tau, 0.0, cfg_.transition_time)
+                  : fadeGoal_;
+  if (fadeGoal_ == 0.0)
+    cyc_.mode = cyc_.fade <= 0.0 ? CoopMode::HoldingObject : CoopMode::FadingOut;
+  else
+    cyc_.mode = cyc_.fade >= 1.0 ? CoopMode::Cooperating : CoopMode::FadingIn;
+  cyc_.silent_partner = silent;
+  cyc_.silent_age = silentAge;
+}
+
+Status CoopAgent::retune() noexcept {
+  const int nq = ctrl_->model().nq();
+  if (cfg_.law == Law::Paper) {
+    // R-a: qdot = rho + P xdot_c, ydot = M xdot_c + Nq qdot (v = S^-1 (xdot_c - J qdot)).
+    const Status s = icat::compose(*twoModel_, *two_, cyc_.xc);
+    if (!ok(s)) return s;
+    qdotRaw_ = two_->ydot.head(nq);
+    vRaw_ = two_->ydot.tail(6);
+    return Status::Ok;
+  }
+  // R-b: J_t ydot = xdot_c on top (A = I, a_T = 1), then this cycle's own levels unchanged.
+  const Status s =
+      constrainedRetune(*retuneModel_, *retune_, ctrl_->hierarchyData(), ctrl_->data().arm[0].Jt, cyc_.xc);
+  if (!ok(s)) return s;
+  qdotRaw_ = retune_->ydot.head(nq);
+  vRaw_ = retune_->ydot.tail(6);
+  return Status::Ok;
+}
+
 Status CoopAgent::coordinate() noexcept {
   if (!optimised_) return fail(Status::NotConfigured);
-  int self = 0;
-  const int n = exchange_->gather(cyc_.seq, own_, gathered_.data(), &self);
-  cyc_.agents_combined = n;
-  cyc_.partners_fresh = exchange_->freshProposals(cyc_.seq);
-  Status s = coord_->combine(gathered_.data(), n, self, cyc_.xc);
+  updateFade();
+  const int32_t combined = cyc_.combined_slot;
+  const int e = combined >= firstSlot_ ? ownEntry(combined) : -1;
+  if (e < 0) {
+    // Before this agent's first proposal of the combined slot: every agent agrees on standing still.
+    cyc_.xc.setZero();
+    cyc_.agents_combined = 0;
+    cyc_.partners_fresh = 0;
+  } else {
+    int self = 0;
+    const int n = exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self);
+    cyc_.agents_combined = n;
+    cyc_.partners_fresh = exchange_->freshProposals(combined);
+    const Status s = coord_->combine(gathered_.data(), n, self, cyc_.xc);
+    if (!ok(s)) return fail(s);
+  }
+  Status s = retune();
   if (!ok(s)) return fail(s);
-  // Re-tune (R-a): qdot = rho + P xdot_c, ydot = M xdot_c + Nq qdot (v = S^-1 (xdot_c - J qdot)).
-  s = icat::compose(*twoModel_, *two_, cyc_.xc);
-  if (!ok(s)) return fail(s);
-  const int nq = ctrl_->model().nq();
-  qdotRaw_ = two_->ydot.head(nq);
-  vRaw_ = two_->ydot.tail(6);
   if (!qdotRaw_.allFinite() || !vRaw_.allFinite()) return fail(Status::NonFiniteInput);
   double si = 1.0;
   if (cfg_.output_scaling) {
     s = outputScale(qdotRaw_, vRaw_, qdotMax_, vMax_, si);
     if (!ok(s)) return fail(s);
   }
-  cyc_.own_scale = si;
-  s = exchange_->packScale(cyc_.seq, si);
+  // The fade factor enters the scale that the partners see, so they fade together with this agent.
+  cyc_.own_scale = cyc_.fade * si;
+  const auto h = static_cast<std::size_t>(cyc_.slot % kOwnHistory);
+  ownScaleSeq_[h] = cyc_.slot;
+  ownScale_[h] = cyc_.own_scale;
+  s = exchange_->packScale(cyc_.slot, cyc_.own_scale);
   if (!ok(s)) return fail(s);
   coordinated_ = true;
   return Status::Ok;
@@ -162,13 +357,22 @@ Status CoopAgent::coordinate() noexcept {
 
 Status CoopAgent::sendScale(Link& link, double t) noexcept {
   if (!coordinated_) return Status::NotConfigured;
-  if (!cfg_.output_scaling) return Status::Ok;
+  // Without output scaling the fade still travels as the scale (it is what keeps the agents together).
   return link.send(exchange_->scaleChannel().c_str(), exchange_->scaleBytes(), exchange_->scaleSize(), t);
 }
 
 Status CoopAgent::finish() noexcept {
   if (!coordinated_) return fail(cyc_.status == Status::Ok ? Status::NotConfigured : cyc_.status);
-  const double s = cfg_.output_scaling ? exchange_->commonScale(cyc_.seq, cyc_.own_scale) : 1.0;
+  // Own scale of the combined slot (exact, else newest older; before the first: this cycle's).
+  const int32_t combined = cyc_.combined_slot;
+  double own = cyc_.own_scale;
+  int best = -1;
+  for (int i = 0; i < kOwnHistory; ++i) {
+    const int32_t q = ownScaleSeq_[static_cast<std::size_t>(i)];
+    if (q >= 0 && q <= combined && (best < 0 || q > ownScaleSeq_[static_cast<std::size_t>(best)])) best = i;
+  }
+  if (best >= 0) own = ownScale_[static_cast<std::size_t>(best)];
+  const double s = exchange_->commonScale(combined, own);
   cyc_.scale = s;
   const int nq = ctrl_->model().nq();
   cyc_.qdot = s * qdotRaw_;
@@ -183,10 +387,11 @@ Status CoopAgent::finish() noexcept {
   return Status::Ok;
 }
 
-Status CoopAgent::cycle(double t, const UvmsState& state, Link& link) noexcept {
-  Status s = optimise(t, state);
+Status CoopAgent::cycle(double t, const UvmsState& state, int32_t slot, Link& link) noexcept {
+  Status s = optimise(t, state, slot);
   if (!ok(s)) return s;
   sendProposal(link, t);
+  sendPosition(link, t);
   receive(link, t);
   s = coordinate();
   if (!ok(s)) return s;

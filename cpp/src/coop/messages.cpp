@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <uvms_msgs/coop_position_t.hpp>
 #include <uvms_msgs/coop_scale_t.hpp>
 #include <uvms_msgs/coop_twist_ext_t.hpp>
 #include <uvms_msgs/coop_twist_mu_t.hpp>
@@ -101,6 +102,10 @@ int scaleEncodedSize() noexcept {
   return uvms_msgs::coop_scale_t{}.getEncodedSize();
 }
 
+int positionEncodedSize() noexcept {
+  return uvms_msgs::coop_position_t{}.getEncodedSize();
+}
+
 void packUpper(const Matrix6& H, double* out21) noexcept {
   int k = 0;
   for (int i = 0; i < 6; ++i)
@@ -155,12 +160,25 @@ int encodeProposal(PolicyKind p, const Proposal& in, uint8_t* buf, int cap) noex
 }
 
 int encodeScale(int agentId, int32_t seq, double scale, uint8_t* buf, int cap) noexcept {
-  if (agentId < 0 || agentId > 32767 || seq < 0 || !std::isfinite(scale) || !(scale > 0.0 && scale <= 1.0))
+  if (agentId < 0 || agentId > 32767 || seq < 0 || !std::isfinite(scale) || !(scale >= 0.0 && scale <= 1.0))
     return -1;
   uvms_msgs::coop_scale_t m;
   m.agent_id = static_cast<int16_t>(agentId);
   m.seq = seq;
   m.scale = scale;
+  if (m.getEncodedSize() > cap) return -1;
+  return m.encode(buf, 0, cap);
+}
+
+int encodePosition(const PartnerPosition& in, uint8_t* buf, int cap) noexcept {
+  if (in.agent_id < 0 || in.agent_id > 32767 || in.seq < 0 || !std::isfinite(in.t) ||
+      !in.position.allFinite() || in.position.norm() > kMaxPositionNorm)
+    return -1;
+  uvms_msgs::coop_position_t m;
+  m.agent_id = static_cast<int16_t>(in.agent_id);
+  m.seq = in.seq;
+  m.t = in.t;
+  for (int i = 0; i < 3; ++i) m.position[i] = in.position(i);
   if (m.getEncodedSize() > cap) return -1;
   return m.encode(buf, 0, cap);
 }
@@ -204,6 +222,7 @@ Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
       break;
   }
   scaleChannel_ = base + "SCALE";
+  positionChannel_ = base + "POS";
 }
 
 int Exchange::partnerIndex(int id) const noexcept {
@@ -270,15 +289,34 @@ Status Exchange::packScale(int32_t seq, double scale) noexcept {
   return Status::Ok;
 }
 
+Status Exchange::packPosition(int32_t seq, double t, const Vector3& position) noexcept {
+  PartnerPosition p;
+  p.agent_id = cfg_.self_id;
+  p.seq = seq;
+  p.t = t;
+  p.position = position;
+  const int n = encodePosition(p, txPosition_.data(), kMaxMessageBytes);
+  if (n < 0) {
+    txPositionSize_ = 0;
+    return std::isfinite(t) && position.allFinite() ? Status::InvalidArgument : Status::NonFiniteInput;
+  }
+  txPositionSize_ = n;
+  return Status::Ok;
+}
+
 Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) noexcept {
   if (channel == nullptr || data == nullptr || size < 0) return count(Verdict::Malformed);
   const bool isTwist = std::strcmp(channel, twistChannel_.c_str()) == 0;
   const bool isScale = !isTwist && std::strcmp(channel, scaleChannel_.c_str()) == 0;
-  if (!isTwist && !isScale) return count(Verdict::UnknownChannel);
+  const bool isPosition = !isTwist && !isScale && std::strcmp(channel, positionChannel_.c_str()) == 0;
+  if (!isTwist && !isScale && !isPosition) return count(Verdict::UnknownChannel);
 
   int64_t expectedFp = 0;
   int expectedSize = 0;
-  if (isScale) {
+  if (isPosition) {
+    expectedFp = uvms_msgs::coop_position_t::getHash();
+    expectedSize = positionEncodedSize();
+  } else if (isScale) {
     expectedFp = uvms_msgs::coop_scale_t::getHash();
     expectedSize = scaleEncodedSize();
   } else {
@@ -303,7 +341,15 @@ Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) no
   int32_t seq = -1;
   Proposal p;
   double scale = 1.0;
-  if (isScale) {
+  PartnerPosition pos;
+  if (isPosition) {
+    uvms_msgs::coop_position_t m;
+    if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+    id = m.agent_id;
+    seq = m.seq;
+    pos.t = m.t;
+    for (int i = 0; i < 3; ++i) pos.position(i) = m.position[i];
+  } else if (isScale) {
     uvms_msgs::coop_scale_t m;
     if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
     id = m.agent_id;
@@ -347,26 +393,65 @@ Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) no
   const int k = partnerIndex(id);
   if (k < 0) return count(Verdict::ForeignAgent);
   Slot& s = slots_[static_cast<std::size_t>(k)];
+  if (isPosition) {
+    if (!std::isfinite(pos.t) || !pos.position.allFinite()) return count(Verdict::NonFinite);
+    if (seq < 0 || pos.position.norm() > kMaxPositionNorm) return count(Verdict::InvalidValue);
+    const int32_t newest =
+        s.numPositions > 0 ? s.positionSeq[static_cast<std::size_t>((s.numPositions - 1) % kExchangeHistory)]
+                           : -1;
+    if (s.numPositions > 0 && seq == newest) return count(Verdict::Duplicate);
+    if (s.numPositions > 0 && seq < newest) return count(Verdict::OutOfOrder);
+    pos.agent_id = id;
+    pos.seq = seq;
+    const auto r = static_cast<std::size_t>(s.numPositions % kExchangeHistory);
+    s.positions[r] = pos;
+    s.positionSeq[r] = seq;
+    ++s.numPositions;
+    ++counters_.positions_accepted;
+    return count(Verdict::Accepted);
+  }
   if (isScale) {
     if (!std::isfinite(scale)) return count(Verdict::NonFinite);
-    if (seq < 0 || !(scale > 0.0 && scale <= 1.0)) return count(Verdict::InvalidValue);
-    if (s.hasScale && seq == s.scaleSeq) return count(Verdict::Duplicate);
-    if (s.hasScale && seq < s.scaleSeq) return count(Verdict::OutOfOrder);
-    s.hasScale = true;
-    s.scaleSeq = seq;
-    s.scale = scale;
+    if (seq < 0 || !(scale >= 0.0 && scale <= 1.0)) return count(Verdict::InvalidValue);
+    if (s.numScales > 0 && seq == s.newestScaleSeq()) return count(Verdict::Duplicate);
+    if (s.numScales > 0 && seq < s.newestScaleSeq()) return count(Verdict::OutOfOrder);
+    const auto r = static_cast<std::size_t>(s.numScales % kExchangeHistory);
+    s.scaleSeq[r] = seq;
+    s.scale[r] = scale;
+    ++s.numScales;
     return count(Verdict::Accepted);
   }
   if (!p.xdot.allFinite() || !std::isfinite(p.mu)) return count(Verdict::NonFinite);
   if (seq < 0 || !(p.mu > 0.0)) return count(Verdict::InvalidValue);
   if (cfg_.policy == PolicyKind::Projected && !validH(p.H)) return count(Verdict::InvalidValue);
-  if (s.has && seq == s.last.seq) return count(Verdict::Duplicate);
-  if (s.has && seq < s.last.seq) return count(Verdict::OutOfOrder);
+  if (s.numProposals > 0 && seq == s.newest().seq) return count(Verdict::Duplicate);
+  if (s.numProposals > 0 && seq < s.newest().seq) return count(Verdict::OutOfOrder);
   p.agent_id = id;
   p.seq = seq;
-  s.last = p;
-  s.has = true;
+  const auto r = static_cast<std::size_t>(s.numProposals % kExchangeHistory);
+  s.proposals[r] = p;
+  s.proposalSeq[r] = seq;
+  ++s.numProposals;
   return count(Verdict::Accepted);
+}
+
+int Exchange::pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,
+                   bool* exact) noexcept {
+  *exact = false;
+  const int64_t kept = std::min<int64_t>(count, kExchangeHistory);
+  int oldest = -1;
+  // Newest first: the first entry <= seq is the exact one or the newest older one.
+  for (int64_t i = count - 1; i >= count - kept; --i) {
+    const int r = static_cast<int>(i % kExchangeHistory);
+    const int32_t q = seqs[static_cast<std::size_t>(r)];
+    if (q == seq) {
+      *exact = true;
+      return r;
+    }
+    if (q < seq) return r;
+    oldest = r;
+  }
+  return oldest;
 }
 
 int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept {
@@ -382,12 +467,14 @@ int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfI
       selfPlaced = true;
     }
     if (s == nullptr) break;
-    if (!s->has) {
+    bool exact = false;
+    const int r = pick(s->proposalSeq, s->numProposals, seq, &exact);
+    if (r < 0) {
       ++counters_.missing;
       continue;
     }
-    if (s->last.seq != seq) ++counters_.held;
-    out[n++] = s->last;
+    if (!exact) ++counters_.held;
+    out[n++] = s->proposals[static_cast<std::size_t>(r)];
   }
   return n;
 }
@@ -396,12 +483,14 @@ double Exchange::commonScale(int32_t seq, double ownScale) noexcept {
   double s = ownScale;
   for (int k = 0; k < numPartners_; ++k) {
     const Slot& sl = slots_[static_cast<std::size_t>(k)];
-    if (!sl.hasScale) {
+    bool exact = false;
+    const int r = pick(sl.scaleSeq, sl.numScales, seq, &exact);
+    if (r < 0) {
       ++counters_.scale_missing;
       continue;
     }
-    if (sl.scaleSeq != seq) ++counters_.scale_held;
-    s = std::min(s, sl.scale);
+    if (!exact) ++counters_.scale_held;
+    s = std::min(s, sl.scale[static_cast<std::size_t>(r)]);
   }
   return s;
 }
@@ -410,7 +499,8 @@ int Exchange::freshProposals(int32_t seq) const noexcept {
   int n = 0;
   for (int k = 0; k < numPartners_; ++k) {
     const Slot& s = slots_[static_cast<std::size_t>(k)];
-    if (s.has && s.last.seq == seq) ++n;
+    bool exact = false;
+    if (pick(s.proposalSeq, s.numProposals, seq, &exact) >= 0 && exact) ++n;
   }
   return n;
 }
@@ -419,9 +509,26 @@ int Exchange::freshScales(int32_t seq) const noexcept {
   int n = 0;
   for (int k = 0; k < numPartners_; ++k) {
     const Slot& s = slots_[static_cast<std::size_t>(k)];
-    if (s.hasScale && s.scaleSeq == seq) ++n;
+    bool exact = false;
+    if (pick(s.scaleSeq, s.numScales, seq, &exact) >= 0 && exact) ++n;
   }
   return n;
+}
+
+int32_t Exchange::newestProposalSeq(int k) const noexcept {
+  if (k < 0 || k >= numPartners_) return -1;
+  const Slot& s = slots_[static_cast<std::size_t>(k)];
+  return s.numProposals > 0 ? s.newest().seq : -1;
+}
+
+bool Exchange::partnerPosition(int k, int32_t before, PartnerPosition& out) const noexcept {
+  if (k < 0 || k >= numPartners_) return false;
+  const Slot& s = slots_[static_cast<std::size_t>(k)];
+  bool exact = false;
+  const int r = pick(s.positionSeq, s.numPositions, before - 1, &exact);
+  if (r < 0 || s.positionSeq[static_cast<std::size_t>(r)] >= before) return false;
+  out = s.positions[static_cast<std::size_t>(r)];
+  return true;
 }
 
 }  // namespace uvms::coop

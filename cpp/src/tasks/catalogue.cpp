@@ -3,6 +3,7 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -269,6 +270,7 @@ class HorizontalAttitudeTask final : public Task {
     requireNonNegative("gain", p.gain);
     requireSaturation(p.saturation);
   }
+  double rowBound(int) const noexcept override { return p_.max; }
 
  protected:
   Status compute(const UvmsModel&, const UvmsData& d, const TaskContext&, TaskOutput& out) noexcept override {
@@ -502,6 +504,11 @@ class VehicleDistanceTask final : public Task {
   }
 
   void reset() noexcept override { dmin_.setConstant(p_.min > 0.0 ? p_.min : 0.0); }
+  int partnerSlots() const noexcept override { return p_.partners; }
+  double rowBound(int row) const noexcept override {
+    return row >= 0 && row < rows() && dmin_(row) > 0.0 ? dmin_(row)
+                                                        : std::numeric_limits<double>::quiet_NaN();
+  }
 
  protected:
   Status compute(const UvmsModel&, const UvmsData& d, const TaskContext& ctx,
@@ -513,7 +520,7 @@ class VehicleDistanceTask final : public Task {
       out.activation(i) = 0.0;
       out.reference(i) = 0.0;
       out.error(i) = 0.0;
-      if (i >= ctx.num_partners) continue;
+      if (i >= ctx.num_partners || ctx.partner_missing[static_cast<std::size_t>(i)]) continue;
       const Vector3 r = pv - ctx.partner_position[static_cast<std::size_t>(i)];
       const double dist = r.norm();
       if (!std::isfinite(dist)) return Status::NonFiniteInput;

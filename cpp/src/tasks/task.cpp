@@ -1,6 +1,8 @@
 // Task base: sizing, mask, and the update wrapper that enforces the safe-output contract.
 #include "uvms/tasks/task.hpp"
 
+#include <limits>
+
 #include "uvms/core/finite.hpp"
 
 namespace uvms::tasks {
@@ -32,6 +34,10 @@ Status Task::setMask(ConstVectorRef mask) noexcept {
     if (!(mask(i) >= 0.0 && mask(i) <= 1.0)) return Status::InvalidArgument;
   mask_ = mask;
   return Status::Ok;
+}
+
+double Task::rowBound(int) const noexcept {
+  return std::numeric_limits<double>::quiet_NaN();
 }
 
 TaskOutput Task::makeOutput() const {

@@ -4,20 +4,22 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <limits>
 #include <string>
 #include <uvms_msgs/coop_twist_mu_t.hpp>
-#include <uvms_msgs/coop_twist_t.hpp>
 #include <vector>
 
 #include "support/alloc_counter.hpp"
 #include "uvms/coop/agent.hpp"
-#include "uvms/coop/scenario.hpp"
+#include "uvms/coop/grasp.hpp"
 #include "uvms/icat/two_run.hpp"
+#include "uvms/tasks/task.hpp"
 
 using namespace uvms;
 using namespace uvms::coop;
@@ -28,50 +30,51 @@ std::string cfg(const std::string& f) {
   return std::string(UVMS_SOURCE_DIR) + "/config/" + f;
 }
 
-// Two agents built like the shipped 2-vehicle scenario, on links we own.
+constexpr double kPi = 3.14159265358979323846;
+
+// Two agents built like the shipped 2-vehicle scenario (config/coop_2.yaml: object BAR at the origin,
+// grasp yaws 0 / 180 deg, goal (8, 5, 1) m and 30 deg about X), on links we own.
 struct Pair {
-  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
-  std::unique_ptr<CoopScenario> ref;  // only to get the start states
   std::vector<std::unique_ptr<CoopAgent>> agents;
   std::vector<UvmsState> states;
 
-  explicit Pair(PolicyKind kind, OptimumKind optimum = OptimumKind::OneRun) {
-    sc.policy.kind = kind;
-    sc.optimum = optimum;
-    ScenarioOptions o;
-    o.duration = 1.0;
-    ref = std::make_unique<CoopScenario>(sc, o);
+  explicit Pair(PolicyKind kind, Law law = Law::Paper, int delay = 0) {
+    Isometry goal = Isometry::Identity();
+    goal.translation() << 8.0, 5.0, 1.0;
+    goal.linear() = Eigen::AngleAxisd(30.0 * kPi / 180.0, Vector3::UnitX()).toRotationMatrix();
+    const int ids[2] = {1, 2};
+    const double yaw[2] = {0.0, kPi};
     for (int i = 0; i < 2; ++i) {
       AgentConfig ac;
-      ac.mission_file = sc.agent_config;
-      ac.id = sc.agents[static_cast<std::size_t>(i)].id;
-      ac.partners = {sc.agents[static_cast<std::size_t>(1 - i)].id};
-      ac.object = sc.object;
-      ac.policy = sc.policy;
-      ac.optimum = sc.optimum;
+      ac.mission_file = cfg("agent_coop.yaml");
+      ac.id = ids[i];
+      ac.partners = {ids[1 - i]};
+      ac.object = "BAR";
+      ac.policy.kind = kind;
+      ac.law = law;
+      ac.agreement_delay = delay;
       ac.has_goal = true;
-      ac.goal = sc.goal;
-      const double yaw =
-          sc.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * 3.14159265358979323846 / 180.0;
-      ac.tool_to_object.linear() = Eigen::AngleAxisd(-yaw, Vector3::UnitZ()).toRotationMatrix();
+      ac.goal = goal;
+      ac.tool_to_object = graspRotation(yaw[i]);
       agents.push_back(std::make_unique<CoopAgent>(ac));
-      states.push_back(ref->state(i));
+      states.push_back(graspStartState(agents.back()->model(), Isometry::Identity(), ac.tool_to_object));
     }
   }
 
-  // One synchronous cycle over the given links; returns the first error.
-  Status cycle(double t, Link& la, Link& lb, double dt) {
+  // One synchronous cycle (slot n) over the given links; returns the first error.
+  Status cycle(int n, Link& la, Link& lb, double dt) {
+    const double t = dt * n;
     Status first = Status::Ok;
     auto note = [&](Status s) {
       if (ok(first) && !ok(s)) first = s;
     };
-    const Vector3 pa = states[0].wTv.translation(), pb = states[1].wTv.translation();
-    agents[0]->setPartnerPositions(&pb, 1);
-    agents[1]->setPartnerPositions(&pa, 1);
     Link* links[2] = {&la, &lb};
     for (int i = 0; i < 2; ++i)
-      note(agents[static_cast<std::size_t>(i)]->optimise(t, states[static_cast<std::size_t>(i)]));
-    for (int i = 0; i < 2; ++i) agents[static_cast<std::size_t>(i)]->sendProposal(*links[i], t);
+      note(agents[static_cast<std::size_t>(i)]->optimise(t, states[static_cast<std::size_t>(i)], n));
+    for (int i = 0; i < 2; ++i) {
+      agents[static_cast<std::size_t>(i)]->sendProposal(*links[i], t);
+      agents[static_cast<std::size_t>(i)]->sendPosition(*links[i], t);
+    }
     for (int i = 0; i < 2; ++i) agents[static_cast<std::size_t>(i)]->receive(*links[i], t);
     for (int i = 0; i < 2; ++i) note(agents[static_cast<std::size_t>(i)]->coordinate());
     for (int i = 0; i < 2; ++i) agents[static_cast<std::size_t>(i)]->sendScale(*links[i], t);
@@ -91,31 +94,242 @@ bool bitEqual(const Vector6& a, const Vector6& b) {
 }  // namespace
 
 TEST(CoopAgent, CommonVelocityBitIdenticalAndConstraintByConstruction) {
-  for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
-    Pair p(k);
+  for (Law law : {Law::Paper, Law::Constrained})
+    for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
+      SCOPED_TRACE(std::string(lawName(law)) + " " + policyName(k));
+      Pair p(k, law);
+      LcmBus bus("memq://");
+      LcmLink la(bus), lb(bus);
+      double worst = 0.0;
+      for (int n = 0; n < 300; ++n) {
+        ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok) << n;
+        const AgentCycle& a = p.agents[0]->last();
+        const AgentCycle& b = p.agents[1]->last();
+        ASSERT_EQ(a.partners_fresh, 1);
+        ASSERT_EQ(a.mode, CoopMode::Cooperating);
+        if (k != PolicyKind::Projected) {
+          EXPECT_TRUE(bitEqual(a.xc, b.xc)) << n;  // fixed order, same numbers: same bits
+        } else {
+          EXPECT_LE((a.xc - b.xc).norm(), 1e-9) << n;  // own halves of a regularised projection
+        }
+        EXPECT_EQ(a.scale, b.scale);
+        // Check 17 (per step): both agents realise the same object twist, s xdot_c (Paper: exactly,
+        // by construction; Constrained: up to the cooperation level's regularisation).
+        EXPECT_LE((a.realised_twist - b.realised_twist).norm(), 1e-9) << n;
+        for (const AgentCycle* c : {&a, &b}) {
+          const double e = (c->realised_twist - c->scale * c->xc).norm();
+          worst = std::max(worst, e);
+          EXPECT_LE(e, law == Law::Paper ? 1e-12 : 1e-9) << n;
+        }
+        if (law == Law::Paper) {
+          // Re-tune is the first run's affine map: qdot = s (rho + P xdot_c).
+          const icat::TwoRunData& tr = p.agents[0]->twoRun();
+          EXPECT_LE((a.qdot - a.scale * (tr.rho + tr.P * a.xc)).norm(), 1e-12);
+        }
+      }
+      std::printf("[%s %s] max |J_t ydot - s xdot_c| = %.3g\n", lawName(law), policyName(k), worst);
+      EXPECT_EQ(p.agents[0]->exchange().counters().rejected(), 0u);
+      EXPECT_EQ(p.agents[0]->exchange().counters().held, 0u);
+    }
+}
+
+namespace {
+
+// Largest max(0, -sign(xref_row) J_row ydot) over the inequality rows of `c` whose effective
+// activation (task activation x level a_T) is >= 0.5: how fast a command drives a safety row the
+// wrong way (the definition of max_safety_row_violation, sim/coop_scenario.hpp).
+double worstSafetyViolation(const control::Controller& c, const Vector& ydot) {
+  double worst = 0.0;
+  for (int ti = 0; ti < c.numTasks(); ++ti) {
+    if (c.task(ti).kind() != tasks::TaskKind::Inequality) continue;
+    const tasks::TaskOutput& o = c.taskOutput(ti);
+    const double aT = c.levelTransition()(c.taskLevel(ti));
+    for (int r = 0; r < o.activation.size(); ++r) {
+      const double ref = o.reference(r);
+      if (o.activation(r) * aT < 0.5 || ref == 0.0) continue;
+      worst = std::max(worst, -(ref > 0 ? 1.0 : -1.0) * o.J.row(r).dot(ydot));
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(CoopAgent, ConstrainedRetuneMeetsTheConstraintAndKeepsSafetyRows) {
+  // Over 60 s of the 2-vehicle scenario (projected policy, so that both runs are computed every cycle
+  // and the paper-style command can be formed from the same cycle's rho, P), at every cycle:
+  //   constrained  the agent's command (J_t ydot = xdot_c on top of its own hierarchy);
+  //   one-run      the agent's own one-run solve (its proposal; what its hierarchy does alone);
+  //   hybrid       the one-run proposal's xdot_c through the first run, M xdot_c + Nq (rho + P xdot_c).
+  // The constraint holds to rounding, and the safety rows under the constrained command move as
+  // under the agent's own solve (partially active rows are not held exactly by iCAT itself: the
+  // manipulability row at a ~ 0.5 yields to the object task in every scheme, algorithm.md 3.1).
+  Pair p(PolicyKind::Projected, Law::Constrained);
+  AcousticMedium medium(AcousticParams{});
+  AcousticLink la(medium), lb(medium);
+  double worstConstraint = 0.0, worstConstrained = 0.0, worstOneRun = 0.0, worstHybrid = 0.0;
+  for (int n = 0; n < 6000; ++n) {
+    ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok) << n;
+    for (const auto& ag : p.agents) {
+      const AgentCycle& c = ag->last();
+      if (c.scale <= 0.0) continue;
+      const Vector raw = c.ydot / c.scale;
+      const Matrix& Jt = ag->controller().data().arm[0].Jt;
+      worstConstraint = std::max(worstConstraint, (Jt * raw - c.xc).norm());
+      const icat::TwoRunData& tr = ag->twoRun();
+      const Vector hybrid = tr.M * c.xc + tr.Nq * (tr.rho + tr.P * c.xc);
+      worstConstrained = std::max(worstConstrained, worstSafetyViolation(ag->controller(), raw));
+      worstOneRun = std::max(worstOneRun, worstSafetyViolation(ag->controller(), ag->controller().ydot()));
+      worstHybrid = std::max(worstHybrid, worstSafetyViolation(ag->controller(), hybrid));
+    }
+  }
+  std::printf(
+      "constraint |J_t ydot - xdot_c| <= %.3g; worst safety-row velocity against its reference: "
+      "constrained %.3g, own one-run %.3g, hybrid %.3g\n",
+      worstConstraint, worstConstrained, worstOneRun, worstHybrid);
+  EXPECT_LE(worstConstraint, 1e-9);
+  EXPECT_GT(worstOneRun, 0.0);  // the run does have partially active safety rows
+  EXPECT_LE(worstConstrained, 1.5 * worstOneRun);
+}
+
+TEST(CoopAgent, AgreementDelayCombinesTheSameSlotOutOfPhase) {
+  // Lockstep daemons: agent 2 runs its whole cycle k before agent 1 runs its cycle k, so agent 1
+  // already holds agent 2's proposal of slot k when it combines. With agreement_delay 1 both combine
+  // slot k - 1 and obtain the same bits; with 0 they do not (agent 2 lacks agent 1's slot k).
+  for (int delay : {1, 0}) {
+    Pair p(PolicyKind::Weighted, Law::Constrained, delay);
     LcmBus bus("memq://");
     LcmLink la(bus), lb(bus);
-    for (int n = 0; n < 300; ++n) {
-      ASSERT_EQ(p.cycle(0.01 * n, la, lb, 0.01), Status::Ok) << n;
+    Link* links[2] = {&la, &lb};
+    int identical = 0, compared = 0;
+    uint64_t heldBefore = 0;
+    for (int n = 0; n < 200; ++n) {
+      for (int i : {1, 0}) {
+        CoopAgent& a = *p.agents[static_cast<std::size_t>(i)];
+        const bool drop = delay == 1 && i == 1 && n == 120;  // agent 2's proposal of slot 120 is lost
+        ASSERT_EQ(a.optimise(0.01 * n, p.states[static_cast<std::size_t>(i)], n), Status::Ok);
+        if (!drop) a.sendProposal(*links[i], 0.01 * n);
+        a.sendPosition(*links[i], 0.01 * n);
+        a.receive(*links[i], 0.01 * n);
+        ASSERT_EQ(a.coordinate(), Status::Ok);
+        a.sendScale(*links[i], 0.01 * n);
+        a.receive(*links[i], 0.01 * n);
+        ASSERT_EQ(a.finish(), Status::Ok);
+        ASSERT_EQ(a.last().combined_slot, n - delay);
+      }
+      for (int i = 0; i < 2; ++i)
+        ASSERT_EQ(
+            integrate(p.agents[static_cast<std::size_t>(i)]->model(), p.states[static_cast<std::size_t>(i)],
+                      p.agents[static_cast<std::size_t>(i)]->last().ydot, 0.01),
+            Status::Ok);
       const AgentCycle& a = p.agents[0]->last();
       const AgentCycle& b = p.agents[1]->last();
-      ASSERT_EQ(a.partners_fresh, 1);
-      if (k != PolicyKind::Projected) {
-        EXPECT_TRUE(bitEqual(a.xc, b.xc)) << n;  // fixed order, same numbers: same bits
-      } else {
-        EXPECT_LE((a.xc - b.xc).norm(), 1e-9) << n;  // own halves of a regularised projection
+      if (n == 100) heldBefore = p.agents[0]->exchange().counters().held;
+      if (n < 2) continue;
+      ++compared;
+      const bool same = bitEqual(a.xc, b.xc) && a.scale == b.scale;
+      identical += same;
+      if (delay == 1 && n != 121) {
+        EXPECT_TRUE(same) << n;
+        EXPECT_LE((a.realised_twist - b.realised_twist).norm(), 1e-9) << n;
       }
-      EXPECT_EQ(a.scale, b.scale);
-      // Check 17 (per step): both agents realise the same object twist, s xdot_c.
-      EXPECT_LE((a.realised_twist - b.realised_twist).norm(), 1e-9) << n;
-      EXPECT_LE((a.realised_twist - a.scale * a.xc).norm(), 1e-12) << n;
-      // Re-tune is the first run's affine map: qdot = s (rho + P xdot_c).
-      const icat::TwoRunData& tr = p.agents[0]->twoRun();
-      EXPECT_LE((a.qdot - a.scale * (tr.rho + tr.P * a.xc)).norm(), 1e-12);
     }
-    EXPECT_EQ(p.agents[0]->exchange().counters().rejected(), 0u);
-    EXPECT_EQ(p.agents[0]->exchange().counters().held, 0u);
+    if (delay == 1) {
+      EXPECT_EQ(identical, compared - 1);  // all but the slot of the lost proposal
+      EXPECT_EQ(p.agents[0]->exchange().counters().held - heldBefore, 1u);  // held and counted
+      EXPECT_EQ(p.agents[0]->exchange().counters().missing, 0u);
+    } else {
+      EXPECT_LT(identical, compared / 2);
+    }
   }
+}
+
+TEST(CoopAgent, SilentPartnerFadesIntoTheObjectHoldAndBack) {
+  const double dt = 0.01;
+  Pair p(PolicyKind::Weighted, Law::Constrained, 0);
+  AcousticMedium medium(AcousticParams{});
+  AcousticLink la(medium), lb(medium);
+  Link* links[2] = {&la, &lb};
+  const AgentConfig& cfg = p.agents[0]->config();
+  const double maxStep = 3.14159265358979323846 / 2.0 * dt / cfg.transition_time + 1e-12;  // bell slope
+  int fadeOutAt = -1, holdAt = -1, fadeInAt = -1, backAt = -1;
+  double prevFade = 1.0;
+  for (int n = 0; n < 700; ++n) {
+    const bool silent = n >= 100 && n < 400;  // agent 2 sends nothing (it still hears agent 1)
+    for (int i = 0; i < 2; ++i) {
+      CoopAgent& a = *p.agents[static_cast<std::size_t>(i)];
+      ASSERT_EQ(a.optimise(dt * n, p.states[static_cast<std::size_t>(i)], n), Status::Ok);
+      if (!(silent && i == 1)) {
+        a.sendProposal(*links[i], dt * n);
+        a.sendPosition(*links[i], dt * n);
+      }
+    }
+    for (int i = 0; i < 2; ++i) p.agents[static_cast<std::size_t>(i)]->receive(*links[i], dt * n);
+    for (int i = 0; i < 2; ++i) ASSERT_EQ(p.agents[static_cast<std::size_t>(i)]->coordinate(), Status::Ok);
+    for (int i = 0; i < 2; ++i)
+      if (!(silent && i == 1)) p.agents[static_cast<std::size_t>(i)]->sendScale(*links[i], dt * n);
+    for (int i = 0; i < 2; ++i) p.agents[static_cast<std::size_t>(i)]->receive(*links[i], dt * n);
+    for (int i = 0; i < 2; ++i) ASSERT_EQ(p.agents[static_cast<std::size_t>(i)]->finish(), Status::Ok);
+    for (int i = 0; i < 2; ++i)
+      ASSERT_EQ(
+          integrate(p.agents[static_cast<std::size_t>(i)]->model(), p.states[static_cast<std::size_t>(i)],
+                    p.agents[static_cast<std::size_t>(i)]->last().ydot, dt),
+          Status::Ok);
+    const AgentCycle& a = p.agents[0]->last();
+    const AgentCycle& b = p.agents[1]->last();
+    EXPECT_LE(std::abs(a.fade - prevFade), maxStep) << n;  // continuous, bell-shaped
+    prevFade = a.fade;
+    EXPECT_LE(b.scale, a.fade + 1e-15) << n;  // agent 2 hears agent 1's faded scale and follows it
+    if (fadeOutAt < 0 && a.mode == CoopMode::FadingOut) fadeOutAt = n;
+    if (holdAt < 0 && a.mode == CoopMode::HoldingObject) holdAt = n;
+    if (fadeInAt < 0 && a.mode == CoopMode::FadingIn) fadeInAt = n;
+    if (fadeInAt >= 0 && backAt < 0 && a.mode == CoopMode::Cooperating) backAt = n;
+    if (a.mode == CoopMode::FadingOut || a.mode == CoopMode::HoldingObject) {
+      EXPECT_EQ(a.silent_partner, 2);
+      EXPECT_GT(a.silent_age, cfg.exchange_timeout);
+    }
+    if (a.mode == CoopMode::HoldingObject) {
+      EXPECT_EQ(a.fade, 0.0);
+      EXPECT_EQ(a.ydot.norm(), 0.0) << n;  // the object hold: zero output
+      EXPECT_EQ(b.ydot.norm(), 0.0) << n;  // and the partner that still hears it holds too
+    }
+  }
+  // Last accepted proposal of agent 2: slot 99; silent when the age exceeds 0.5 s (slot 150).
+  EXPECT_EQ(fadeOutAt, 150);
+  EXPECT_EQ(holdAt, 250);  // transition_time 1 s later
+  EXPECT_EQ(fadeInAt, 400);
+  EXPECT_EQ(backAt, 500);
+  EXPECT_EQ(p.agents[0]->last().mode, CoopMode::Cooperating);
+  EXPECT_EQ(p.agents[0]->last().fade, 1.0);
+}
+
+TEST(CoopAgent, FadeReversedMidwayContinuesFromTheCurrentFactor) {
+  const double dt = 0.01;
+  Pair p(PolicyKind::Mean, Law::Paper, 0);
+  AcousticMedium medium(AcousticParams{});
+  AcousticLink la(medium), lb(medium);
+  Link* links[2] = {&la, &lb};
+  double prev = 1.0, lowest = 1.0;
+  for (int n = 0; n < 400; ++n) {
+    const bool silent = n >= 100 && n < 200;  // back after 0.5 s of fade (timeout at 150)
+    CoopAgent& a = *p.agents[0];
+    CoopAgent& b = *p.agents[1];
+    ASSERT_EQ(a.optimise(dt * n, p.states[0], n), Status::Ok);
+    ASSERT_EQ(b.optimise(dt * n, p.states[1], n), Status::Ok);
+    a.sendProposal(*links[0], dt * n);
+    if (!silent) b.sendProposal(*links[1], dt * n);
+    a.receive(*links[0], dt * n);
+    ASSERT_EQ(a.coordinate(), Status::Ok);
+    ASSERT_EQ(a.finish(), Status::Ok);
+    b.receive(*links[1], dt * n);
+    const double c = a.last().fade;
+    EXPECT_LE(std::abs(c - prev), 3.14159265358979323846 / 2.0 * dt + 1e-12) << n;
+    prev = c;
+    lowest = std::min(lowest, c);
+  }
+  EXPECT_GT(lowest, 0.2);  // half-way down (bell at 0.5 s of 1 s: c = 0.5), never jumped to 0
+  EXPECT_LT(lowest, 0.8);
+  EXPECT_EQ(p.agents[0]->last().mode, CoopMode::Cooperating);
 }
 
 TEST(CoopAgent, BadMessagesNeverReachTheSolver) {
@@ -149,7 +363,7 @@ TEST(CoopAgent, BadMessagesNeverReachTheSolver) {
         m.encode(buf.data(), 0, static_cast<int>(buf.size()));
         li.send(ch.c_str(), buf.data(), static_cast<int>(buf.size()), t);  // NaN payload
       }
-      EXPECT_EQ(p.cycle(t, la, lb, 0.01), Status::Ok);
+      EXPECT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
       const Exchange& e0 = p.agents[0]->exchange();
       last.assign(e0.proposalBytes(), e0.proposalBytes() + e0.proposalSize());
       out->push_back(p.agents[1]->last().ydot);
@@ -185,7 +399,7 @@ TEST(CoopAgent, LostPacketsAreHeldAndCounted) {
   AcousticLink la(medium), lb(medium);
   int stale = 0;
   for (int n = 0; n < 500; ++n) {
-    ASSERT_EQ(p.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
+    ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
     stale += p.agents[0]->last().partners_fresh == 0;
     EXPECT_TRUE(p.agents[0]->last().ydot.allFinite());
   }
@@ -197,40 +411,45 @@ TEST(CoopAgent, LostPacketsAreHeldAndCounted) {
 }
 
 TEST(CoopAgent, CycleIsAllocationFree) {
-  // The real agent cycle (kinematics, tasks, both runs, exchange encode/decode/validation, combine,
-  // re-tune, scale) over the simulated acoustic link, which does not allocate. Over LCM the same
-  // cycle allocates only inside liblcm's publish/handle (CoopLink.MemqAllocatesInsideLiblcm).
-  for (OptimumKind opt : {OptimumKind::OneRun, OptimumKind::TwoRun})
-    for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
-      Pair p(k, opt);
-      AcousticMedium medium(AcousticParams{});
-      AcousticLink la(medium), lb(medium);
-      for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
-      uvms::testing::AllocationCounter counter;
-      for (int n = 20; n < 120; ++n) p.cycle(0.01 * n, la, lb, 0.01);
-      EXPECT_EQ(counter.count(), 0u) << policyName(k)
-                                     << (opt == OptimumKind::OneRun ? " one_run" : " two_run");
-    }
-  // And the whole scenario step (all agents, records, metrics) without a log.
-  ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
-  sc.link = "acoustic";
-  ScenarioOptions o;
-  o.duration = 2.0;
-  CoopScenario s(sc, o);
-  s.run(10);
+  // The real agent cycle (positions, kinematics, tasks, the law's proposal and re-tune, exchange
+  // encode/decode/validation, history, combine, fade, scale) over the simulated acoustic link, which
+  // does not allocate. Over LCM the same cycle allocates only inside liblcm's publish/handle
+  // (CoopLink.MemqAllocatesInsideLiblcm). Both laws, synchronous and with one cycle of delay, and a
+  // run through a fade (a silent partner) so that every branch of the cycle is measured.
+  for (Law law : {Law::Paper, Law::Constrained})
+    for (int delay : {0, 1})
+      for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
+        Pair p(k, law, delay);
+        AcousticMedium medium(AcousticParams{});
+        AcousticLink la(medium), lb(medium);
+        for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
+        uvms::testing::AllocationCounter counter;
+        for (int n = 20; n < 220; ++n) p.cycle(n, la, lb, 0.01);
+        EXPECT_EQ(counter.count(), 0u) << policyName(k) << " " << lawName(law) << " d=" << delay;
+      }
+  Pair p(PolicyKind::Weighted, Law::Constrained, 1);
+  AcousticMedium medium(AcousticParams{});
+  AcousticLink la(medium), lb(medium);
+  for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
+  CoopAgent& a = *p.agents[0];
   uvms::testing::AllocationCounter counter;
-  s.run(50);
+  for (int n = 20; n < 250; ++n) {  // the partner is silent: fade out into the hold
+    ASSERT_EQ(a.optimise(0.01 * n, p.states[0], n), Status::Ok);
+    ASSERT_EQ(a.coordinate(), Status::Ok);
+    ASSERT_EQ(a.finish(), Status::Ok);
+  }
   EXPECT_EQ(counter.count(), 0u);
+  EXPECT_EQ(a.last().mode, CoopMode::HoldingObject);
 }
 
 TEST(CoopAgent, NonFiniteStateGivesZeroCommand) {
   Pair p(PolicyKind::Weighted);
   AcousticMedium medium(AcousticParams{});
   AcousticLink la(medium), lb(medium);
-  ASSERT_EQ(p.cycle(0.0, la, lb, 0.01), Status::Ok);
+  ASSERT_EQ(p.cycle(0, la, lb, 0.01), Status::Ok);
   UvmsState bad = p.states[0];
   bad.q(3) = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_NE(p.agents[0]->optimise(0.01, bad), Status::Ok);
+  EXPECT_NE(p.agents[0]->optimise(0.01, bad, 1), Status::Ok);
   EXPECT_NE(p.agents[0]->coordinate(), Status::Ok);
   EXPECT_NE(p.agents[0]->finish(), Status::Ok);
   EXPECT_EQ(p.agents[0]->last().ydot.norm(), 0.0);
@@ -253,42 +472,47 @@ TEST(CoopAgent, ConfigurationErrorsThrow) {
   EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);  // two arms
   ac.mission_file = cfg("no_such_file.yaml");
   EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);
+  ac.mission_file = cfg("agent_coop.yaml");
+  ac.agreement_delay = kMaxAgreementDelay + 1;
+  EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);
+  ac.agreement_delay = 0;
+  ac.period = 0.0;
+  EXPECT_THROW(CoopAgent{ac}, std::invalid_argument);
+  ac.period = 0.01;
+  EXPECT_NO_THROW(CoopAgent{ac});
+}
+
+TEST(CoopAgent, MorePartnersThanVehicleDistanceSlotsIsAnError) {
+  // config/agent_coop.yaml has 2 partner slots: a third partner would not be kept at a distance.
+  AgentConfig ac;
+  ac.mission_file = cfg("agent_coop.yaml");
+  ac.id = 1;
+  ac.partners = {2, 3};
+  EXPECT_NO_THROW(CoopAgent{ac});
+  ac.partners = {2, 3, 4};
+  try {
+    CoopAgent a(ac);
+    FAIL() << "no error for 3 partners and 2 slots";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("agent_coop.yaml"), std::string::npos) << m;
+    EXPECT_NE(m.find("vehicle_distance: partners"), std::string::npos) << m;
+  }
 }
 
 namespace {
 
-// Forwards cooperation channels to an agent's exchange and records partner positions sent on a
-// side channel (the "low-rate exchange" of the partner position for the vehicle-distance task).
-struct ProcessSink final : MessageSink {
-  Exchange* ex = nullptr;
-  int partner = -1;
-  int32_t posSeq = -1;
-  Vector3 pos = Vector3::Zero();
-  void onMessage(const char* ch, const uint8_t* d, int n) noexcept override {
-    if (std::strcmp(ch, "TEST_POSITION") == 0) {
-      uvms_msgs::coop_twist_t m;
-      if (m.decode(d, 0, n) == n && m.agent_id == partner && m.seq > posSeq) {
-        posSeq = m.seq;
-        pos = Vector3(m.xdot[0], m.xdot[1], m.xdot[2]);
-      }
-      return;
-    }
-    ex->receive(ch, d, n);
-  }
-};
-
 // Runs agent `me` of a Pair alone in this process over udpm for `cycles` cycles, waiting (bounded)
-// for the partner's messages of each cycle. While waiting it re-sends every message of the current
-// cycle (and the previous cycle's scale), so a partner that subscribed late or lost a datagram still
-// gets them; the receivers drop the repeats as duplicates. Returns 0 and the final state, or an error.
+// for the partner's messages of each cycle (its position too, in the cycles that send one). While
+// waiting it re-sends every message of the current cycle (and the previous cycle's scale), so a
+// partner that subscribed late or lost a datagram still gets them; the receivers drop the repeats as
+// duplicates. Returns 0 and the final state, or an error.
 int runOneAgentProcess(int me, int cycles, UvmsState* finalState) {
   Pair p(PolicyKind::Weighted);
   CoopAgent& a = *p.agents[static_cast<std::size_t>(me)];
   LcmBus bus("udpm://239.255.76.67:7668?ttl=0", ".*");
   LcmLink link(bus);
-  ProcessSink sink;
-  sink.ex = &a.exchange();
-  sink.partner = p.agents[static_cast<std::size_t>(1 - me)]->id();
+  ExchangeSink sink(a.exchange());
   UvmsState& s = p.states[static_cast<std::size_t>(me)];
   std::vector<std::pair<std::string, std::vector<uint8_t>>> outbox;
   auto post = [&](const std::string& ch, const uint8_t* d, int n) {
@@ -309,18 +533,17 @@ int runOneAgentProcess(int me, int cycles, UvmsState* finalState) {
   for (int n = 0; n < cycles; ++n) {
     const double t = 0.01 * n;
     if (!outbox.empty()) outbox.erase(outbox.begin(), outbox.end() - 1);  // keep the previous scale
-    uvms_msgs::coop_twist_t pm{};
-    pm.agent_id = static_cast<int16_t>(a.id());
-    pm.seq = n;
-    for (int i = 0; i < 3; ++i) pm.xdot[i] = s.wTv.translation()(i);
-    std::vector<uint8_t> buf(static_cast<std::size_t>(pm.getEncodedSize()));
-    pm.encode(buf.data(), 0, static_cast<int>(buf.size()));
-    post("TEST_POSITION", buf.data(), static_cast<int>(buf.size()));
-    if (!waitFor([&] { return sink.posSeq >= n; })) return 100 + n % 100;
-    a.setPartnerPositions(&sink.pos, 1);
-    if (!ok(a.optimise(t, s))) return 2;
+    if (!ok(a.optimise(t, s, n))) return 2;
     const Exchange& ex = a.exchange();
     post(ex.twistChannel(), ex.proposalBytes(), ex.proposalSize());
+    const uint64_t sent = link.counters().sent;
+    if (!ok(a.sendPosition(link, t))) return 8;
+    if (link.counters().sent > sent) {  // a position cycle (the same for both agents)
+      outbox.emplace_back(ex.positionChannel(),
+                          std::vector<uint8_t>(ex.positionBytes(), ex.positionBytes() + ex.positionSize()));
+      PartnerPosition pp;
+      if (!waitFor([&] { return ex.partnerPosition(0, n + 1, pp) && pp.seq == n; })) return 100 + n % 100;
+    }
     if (!waitFor([&] { return ex.freshProposals(n) == 1; })) return 3;
     if (!ok(a.coordinate())) return 4;
     post(ex.scaleChannel(), ex.scaleBytes(), ex.scaleSize());
@@ -349,7 +572,7 @@ TEST(CoopAgent, TwoProcessesOverUdpmMatchOneProcess) {
   {
     LcmBus bus("memq://");
     LcmLink la(bus), lb(bus);
-    for (int n = 0; n < kCycles; ++n) ASSERT_EQ(ref.cycle(0.01 * n, la, lb, 0.01), Status::Ok);
+    for (int n = 0; n < kCycles; ++n) ASSERT_EQ(ref.cycle(n, la, lb, 0.01), Status::Ok);
   }
   int pipefd[2];
   ASSERT_EQ(pipe(pipefd), 0);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <uvms_msgs/coop_position_t.hpp>
 #include <uvms_msgs/coop_scale_t.hpp>
 #include <uvms_msgs/coop_twist_ext_t.hpp>
 #include <uvms_msgs/coop_twist_mu_t.hpp>
@@ -271,7 +272,7 @@ TEST(CoopMessages, NonFiniteAndInvalidValuesRejected) {
   std::vector<uint8_t> buf(22);
   s.encode(buf.data(), 0, 22);
   EXPECT_EQ(b.receive(b.scaleChannel().c_str(), buf.data(), 22), Verdict::InvalidValue);
-  for (double bad : {0.0, -0.1, 1.5}) {
+  for (double bad : {-1e-300, -0.1, 1.5}) {  // 0 is valid: the sender holds the object (agent.hpp)
     s.seq = 1;
     s.scale = bad;
     s.encode(buf.data(), 0, 22);
@@ -291,7 +292,9 @@ TEST(CoopMessages, NonFiniteAndInvalidValuesRejected) {
   EXPECT_EQ(b.packProposal(bad), Status::NonFiniteInput);
   EXPECT_EQ(b.proposalSize(), 0);
   EXPECT_EQ(b.packScale(0, nan), Status::NonFiniteInput);
-  EXPECT_EQ(b.packScale(0, 0.0), Status::InvalidArgument);
+  EXPECT_EQ(b.packScale(0, -0.1), Status::InvalidArgument);
+  EXPECT_EQ(b.packScale(0, 1.5), Status::InvalidArgument);
+  EXPECT_EQ(b.packScale(0, 0.0), Status::Ok);
   EXPECT_EQ(b.packScale(-1, 0.5), Status::InvalidArgument);
 }
 
@@ -321,6 +324,107 @@ TEST(CoopMessages, GatherOrdersByIdAndHoldsLastPacket) {
   EXPECT_EQ(out[2].seq, 0);
   EXPECT_DOUBLE_EQ(out[2].xdot(0), 5.0);
   EXPECT_EQ(a3.counters().held, 1u);
+}
+
+TEST(CoopMessages, HistoryGivesEveryAgentThePayloadOfTheRequestedSlot) {
+  // Lockstep with one cycle of agreement delay: the partner's proposal of slot k arrives before this
+  // agent combines slot k - 1; gather(k - 1) must still pick the partner's payload of slot k - 1.
+  const PolicyKind p = PolicyKind::Weighted;
+  Exchange a(cfg(1, {2}, p)), b(cfg(2, {1}, p));
+  Proposal out[kMaxAgents];
+  int self = -1;
+  for (int seq = 0; seq < 3; ++seq) {
+    ASSERT_EQ(b.packProposal(proposal(2, seq, 10.0 * seq)), Status::Ok);
+    ASSERT_EQ(a.receive(a.twistChannel().c_str(), b.proposalBytes(), b.proposalSize()), Verdict::Accepted);
+    ASSERT_EQ(b.packScale(seq, 0.1 * (seq + 1)), Status::Ok);
+    ASSERT_EQ(a.receive(a.scaleChannel().c_str(), b.scaleBytes(), b.scaleSize()), Verdict::Accepted);
+  }
+  for (int seq = 0; seq < 3; ++seq) {
+    ASSERT_EQ(a.gather(seq, proposal(1, seq, 0.0), out, &self), 2);
+    EXPECT_EQ(out[1].seq, seq);
+    EXPECT_DOUBLE_EQ(out[1].xdot(0), 10.0 * seq);
+    EXPECT_DOUBLE_EQ(a.commonScale(seq, 1.0), 0.1 * (seq + 1));
+    EXPECT_EQ(a.freshProposals(seq), 1);
+  }
+  EXPECT_EQ(a.counters().held, 0u);
+  EXPECT_EQ(a.counters().scale_held, 0u);
+  EXPECT_EQ(a.newestProposalSeq(0), 2);
+  // Slot 4 missing (lost): its newest older one, slot 2, is held and counted; so is the scale.
+  ASSERT_EQ(a.gather(4, proposal(1, 4, 0.0), out, &self), 2);
+  EXPECT_EQ(out[1].seq, 2);
+  EXPECT_DOUBLE_EQ(a.commonScale(4, 1.0), 0.3);
+  EXPECT_EQ(a.counters().held, 1u);
+  EXPECT_EQ(a.counters().scale_held, 1u);
+  EXPECT_EQ(a.freshProposals(4), 0);
+  // Older than anything kept (the ring holds kExchangeHistory): the oldest kept one, held.
+  for (int seq = 3; seq < 3 + kExchangeHistory; ++seq) {
+    ASSERT_EQ(b.packProposal(proposal(2, seq, 10.0 * seq)), Status::Ok);
+    ASSERT_EQ(a.receive(a.twistChannel().c_str(), b.proposalBytes(), b.proposalSize()), Verdict::Accepted);
+  }
+  ASSERT_EQ(a.gather(0, proposal(1, 0, 0.0), out, &self), 2);
+  EXPECT_EQ(out[1].seq, 3);
+  EXPECT_EQ(a.counters().held, 2u);
+  // Validation still works on the ring: a replay of an old slot is out of order.
+  ASSERT_EQ(b.packProposal(proposal(2, 5, 0.0)), Status::Ok);
+  EXPECT_EQ(a.receive(a.twistChannel().c_str(), b.proposalBytes(), b.proposalSize()), Verdict::OutOfOrder);
+}
+
+TEST(CoopMessages, PositionMessagesRoundTripAndRejection) {
+  EXPECT_EQ(positionEncodedSize(), 8 + 2 + 4 + 8 + 3 * 8);
+  EXPECT_EQ(positionEncodedSize(), 46);
+  Exchange a(cfg(1, {2, 3}, PolicyKind::Mean)), b(cfg(2, {1, 3}, PolicyKind::Mean));
+  EXPECT_EQ(a.positionChannel(), "COOP_BAR_POS");
+  const Vector3 p0(1.5, -2.25, 3.0);
+  ASSERT_EQ(b.packPosition(7, 0.07, p0), Status::Ok);
+  ASSERT_EQ(b.positionSize(), 46);
+  uvms_msgs::coop_position_t m;
+  ASSERT_EQ(m.decode(b.positionBytes(), 0, 46), 46);
+  EXPECT_EQ(m.agent_id, 2);
+  EXPECT_EQ(m.seq, 7);
+  EXPECT_EQ(m.t, 0.07);
+  EXPECT_EQ(m.position[1], -2.25);
+  PartnerPosition pp;
+  EXPECT_FALSE(a.partnerPosition(0, 100, pp));  // nothing yet
+  ASSERT_EQ(a.receive(a.positionChannel().c_str(), b.positionBytes(), 46), Verdict::Accepted);
+  EXPECT_EQ(a.counters().positions_accepted, 1u);
+  EXPECT_FALSE(a.partnerPosition(0, 7, pp));  // measured in slot 7: usable from slot 8 on
+  ASSERT_TRUE(a.partnerPosition(0, 8, pp));
+  EXPECT_EQ(pp.agent_id, 2);
+  EXPECT_EQ(pp.seq, 7);
+  EXPECT_EQ(pp.position, p0);
+  EXPECT_FALSE(a.partnerPosition(1, 8, pp));  // partner 3: never heard from
+  // Duplicate, out of order, foreign, truncated, wrong type, non-finite, out of range.
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), b.positionBytes(), 46), Verdict::Duplicate);
+  ASSERT_EQ(b.packPosition(6, 0.06, p0), Status::Ok);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), b.positionBytes(), 46), Verdict::OutOfOrder);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), b.positionBytes(), 40), Verdict::Truncated);
+  ASSERT_EQ(b.packScale(8, 0.5), Status::Ok);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), b.scaleBytes(), b.scaleSize()), Verdict::Malformed);
+  std::vector<uint8_t> buf(46);
+  m.agent_id = 9;
+  m.seq = 20;
+  m.encode(buf.data(), 0, 46);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), buf.data(), 46), Verdict::ForeignAgent);
+  m.agent_id = 2;
+  m.position[0] = std::numeric_limits<double>::quiet_NaN();
+  m.encode(buf.data(), 0, 46);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), buf.data(), 46), Verdict::NonFinite);
+  m.position[0] = 2.0 * kMaxPositionNorm;
+  m.encode(buf.data(), 0, 46);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), buf.data(), 46), Verdict::InvalidValue);
+  m.position[0] = 0.0;
+  m.t = std::numeric_limits<double>::infinity();
+  m.encode(buf.data(), 0, 46);
+  EXPECT_EQ(a.receive(a.positionChannel().c_str(), buf.data(), 46), Verdict::NonFinite);
+  EXPECT_EQ(a.receive("COOP_CRATE_POS", b.positionBytes(), 46), Verdict::UnknownChannel);
+  // Nothing invalid reached the store.
+  ASSERT_TRUE(a.partnerPosition(0, 100, pp));
+  EXPECT_EQ(pp.position, p0);
+  EXPECT_EQ(a.counters().positions_accepted, 1u);
+  // The encoder refuses invalid positions.
+  EXPECT_EQ(b.packPosition(9, 0.09, Vector3(std::nan(""), 0, 0)), Status::NonFiniteInput);
+  EXPECT_EQ(b.packPosition(9, 0.09, Vector3(2.0 * kMaxPositionNorm, 0, 0)), Status::InvalidArgument);
+  EXPECT_EQ(b.packPosition(-1, 0.09, p0), Status::InvalidArgument);
 }
 
 TEST(CoopMessages, ConfigurationErrorsThrow) {

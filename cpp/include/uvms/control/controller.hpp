@@ -71,6 +71,12 @@ class Controller {
   void setGoal(const Isometry& wTg) noexcept;
   Status setPartnerPositions(const Vector3* positions,
                              int count) noexcept;  // InvalidArgument if > kMaxPartners
+  // Same with one flag per slot: missing[i] = true leaves slot i in use but unknown this cycle (its
+  // task rows inactive; positions[i] is then not read).
+  Status setPartnerPositions(const Vector3* positions, const bool* missing, int count) noexcept;
+  // Partner-position slots of the tasks (the smallest positive partnerSlots() of any task; 0 when no
+  // task uses partner positions).
+  int partnerSlots() const noexcept;
 
   // ---- cycle ----
   Status update(double t, const UvmsState& state) noexcept;  // result in ydot()

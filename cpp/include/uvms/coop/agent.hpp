@@ -4,24 +4,28 @@
 // JL, MAN, HA, VVD, OBJ, VMM, damping), the two-run scheme of section 7 and an Exchange. It talks to
 // the other agents only through a Link of encoded LCM messages.
 //
-// One control cycle at time t is split at the two exchange points so that the same code serves a
+// One control cycle at time t (slot k) is split at the exchange points so that the same code serves a
 // synchronous in-process simulation, several processes, and several vehicles:
-//   optimise(t, state)   kinematics, tasks, FIRST_RUN -> (rho, P), SECOND_RUN -> xdot*, Q~_s;
-//                        mu = mu0 + |xdot_ref - xdot*|, H = H(Q~_s); packs the proposal message
+//   optimise(t, state, k) partner positions from the link -> the vehicle-distance task; kinematics,
+//                        tasks; the law's proposal xdot_i* (Paper: FIRST_RUN -> (rho, P), SECOND_RUN;
+//                        Constrained: J_t ydot of the one-run solve); mu = mu0 + |xdot_ref - xdot*|,
+//                        H = H(Q~_s); packs the proposal message of slot k
 //   sendProposal(link)   publishes it                                         (link I/O)
+//   sendPosition(link)   the vehicle position, every position_period            (link I/O)
 //   receive(link)        hands every arrived message to the Exchange          (link I/O)
-//   coordinate()         xdot_c from every agent's last proposal (fixed id order, ZOH if late),
-//                        re-tune qdot = rho + P xdot_c, v = S^-1 (xdot_c - J qdot), own scale s_i,
-//                        packs the scale message
+//   coordinate()         cooperation mode and fade factor c from the partners' ages; xdot_c from every
+//                        agent's proposal of slot k - agreement_delay (fixed id order, ZOH if
+//                        missing); the law's re-tune on xdot_c; own scale c s_i; packs the scale
 //   sendScale(link), receive(link)                                             (link I/O)
-//   finish()             s = min over agents; command ydot = s [qdot; v]
-// cycle(t, state, link) runs the whole sequence for one agent (non-blocking receives: messages that
-// have not arrived are held from the previous cycle and counted).
+//   finish()             s = min over the agents' scales of slot k - agreement_delay; ydot = s [qdot; v]
+// cycle(t, state, k, link) runs the whole sequence for one agent (non-blocking receives: messages that
+// have not arrived are held and counted).
 //
 // optimise(), coordinate() and finish() allocate nothing, lock nothing, throw nothing. LCM link I/O
 // allocates inside liblcm (see link.hpp); the acoustic link does not. NaN/Inf anywhere -> an error
 // status and a zero command.
 #pragma once
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -34,18 +38,38 @@
 #include "uvms/core/types.hpp"
 
 namespace uvms::icat {
+class HierarchyModel;
+class HierarchyData;
 class TwoRunModel;
 class TwoRunData;
 }  // namespace uvms::icat
 
 namespace uvms::coop {
 
-// How an agent computes its optimal object twist xdot_i* ("as if it were the sole one acting on the
-// object"). TwoRun: the paper's SECOND_RUN (algorithm.md 7). OneRun: the object twist J_t ydot of the
-// agent's full one-run iCAT solution (identical to TwoRun when activations are 0/1 and VMM removes the
-// residual redundancy, check 13; it weights partially active safety tasks once instead of in both
-// runs). The re-tune is the FIRST_RUN map qdot = rho + P xdot_c in both cases.
-enum class OptimumKind { TwoRun, OneRun };
+// The cooperative law: how an agent proposes its object twist xdot_i* and how it re-tunes on the
+// common xdot_c. Each pairs a proposal with the re-tune of the same scheme (algorithm.md 8.3,
+// "Consistency rule"):
+//   Paper        proposal = SECOND_RUN optimum (paper eqs. 11-12), re-tune in closed form
+//                qdot = rho + P xdot_c, v = S^-1 (xdot_c - J qdot) (eqs. 13-14).
+//   Constrained  proposal = J_t ydot of the agent's one-run iCAT solve; re-tune by a second iCAT solve
+//                over ydot with the cooperation constraint J_t ydot = xdot_c at top priority (A = I)
+//                and the agent's own hierarchy below it (JOE17 style, 8.3 R-b).
+enum class Law { Paper, Constrained };
+// "paper" | "constrained"; throws std::invalid_argument naming the value otherwise.
+Law parseLaw(const std::string& name);
+const char* lawName(Law l) noexcept;
+
+// Cooperation state of an agent (reported by the daemon in daemon_status_t).
+//   Cooperating    every partner's proposal younger than the exchange timeout
+//   FadingOut      a partner went silent: the cooperation factor c ramps 1 -> 0 (bell, transition_time)
+//   HoldingObject  c = 0: the agent commands zero output (arm stopped, vehicle velocity 0; the daemon
+//                  then holds the vehicle's pose), so the object is not moved and the grasp not pulled
+//   FadingIn       every partner is back: c ramps 0 -> 1
+// The factor c multiplies the agent's own output scale s_i before it is sent, so the common scale
+// min_j s_j fades every agent that still hears this one at the same time (the realised object twists
+// stay equal during the fade).
+enum class CoopMode { Cooperating = 0, FadingOut = 1, HoldingObject = 2, FadingIn = 3 };
+const char* coopModeName(CoopMode m) noexcept;
 
 struct AgentConfig {
   std::string mission_file;          // the agent's controller YAML (config/agent_coop.yaml)
@@ -54,8 +78,8 @@ struct AgentConfig {
   std::string object = "OBJ";        // object name (exchange channels COOP_<object>_*)
   PolicyParams policy;               // mean | weighted | projected, mu0, regularisations
   std::string object_level = "OBJ";  // hierarchy level of the object task (H is taken before it)
-  OptimumKind optimum = OptimumKind::TwoRun;
-  bool output_scaling = true;  // common output scale factor (8.5)
+  Law law = Law::Paper;              // the shipped default is chosen by measurement (config/README.md)
+  bool output_scaling = true;        // common output scale factor (8.5)
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();  // |v| bounds
   bool has_goal = false;  // true: goal (of the object frame) overrides the mission's goal
   Isometry goal = Isometry::Identity();
@@ -63,7 +87,25 @@ struct AgentConfig {
   // rotation (same origin), so twists of <t> and <o> on <w> are identical and every agent exchanges
   // the twist of the same physical frame; the agent's object task steers <t> to wTg tTo^-1.
   Isometry tool_to_object = Isometry::Identity();
+
+  // ---- timing of the exchange (one implementation for the simulation and the daemons) ----
+  // Every cycle has a slot number shared by all agents (the simulation's step index; a daemon's
+  // llround(t / period) on a common time base). The common velocity of slot k combines every agent's
+  // proposal of slot k - agreement_delay (own included, kept by the agent), so all agents combine the
+  // same numbers although a message sent in one cycle reaches the partners only in a later one:
+  // 0 = synchronous, as in the paper (the in-process simulation), 1 = the daemons. The common output
+  // scale of slot k is the min of the scales of slot k - agreement_delay likewise.
+  // A partner whose proposal of that slot is missing contributes its newest older one (held, counted).
+  double period = 0.01;           // s: control period
+  int agreement_delay = 0;        // cycles (0 .. kMaxAgreementDelay)
+  double exchange_timeout = 0.5;  // s: a partner silent longer than this -> fade out into the object hold
+  double transition_time = 1.0;   // s: duration of the fade out / fade in (bell of algorithm.md 3.5)
+  // Partner vehicle positions for the vehicle-distance task (5.9) travel over the link as a low-rate
+  // message (coop_position_t, channel COOP_<object>_POS), never from an oracle.
+  double position_period = 1.0;   // s between two position messages of this agent
+  double position_timeout = 5.0;  // s: an older partner position is not used
 };
+inline constexpr int kMaxAgreementDelay = 4;
 
 // Everything the agent computed in its last cycle (for logging, tests and the scenario runner).
 struct AgentCycle {
@@ -71,7 +113,7 @@ struct AgentCycle {
   double t = 0.0;
   Status status = Status::NotConfigured;
   Vector6 xref = Vector6::Zero();   // desired object twist of the object task (this agent)
-  Vector6 xstar = Vector6::Zero();  // own optimum xdot_i* (second run)
+  Vector6 xstar = Vector6::Zero();  // own proposal xdot_i* (the law's)
   double mu = 1.0;
   Matrix6 H = Matrix6::Identity();              // admissible subspace (projected policy; else I)
   Vector6 xc = Vector6::Zero();                 // common object twist (own half)
@@ -83,6 +125,13 @@ struct AgentCycle {
   Vector ydot;                                  // [qdot; v]
   Vector6 realised_twist = Vector6::Zero();     // J qdot + S v of the command (= s xdot_c)
   Isometry object_pose = Isometry::Identity();  // own estimate wTo = wTt tTo (forward kinematics)
+  int32_t slot = -1;                            // the cycle's slot number
+  int32_t combined_slot = -1;                   // slot whose proposals made xc (slot - agreement_delay)
+  CoopMode mode = CoopMode::Cooperating;
+  double fade = 1.0;          // cooperation factor c in [0, 1] applied to the output
+  int silent_partner = -1;    // id of the partner that caused the fade (-1: none)
+  double silent_age = 0.0;    // s since that partner's last accepted proposal
+  int partner_positions = 0;  // partner positions fed to the vehicle-distance task
 };
 
 class CoopAgent {
@@ -106,33 +155,56 @@ class CoopAgent {
   const AgentCycle& last() const noexcept { return cyc_; }
   const Isometry& goal() const noexcept { return goal_; }  // of the object frame
 
-  // Partner vehicle positions for the vehicle-distance task (oracle / low-rate exchange; 5.9, 8.6).
-  Status setPartnerPositions(const Vector3* positions, int count) noexcept;
+  // Phase commands of the supervisor address the agent's own controller (same actions, same
+  // transitions); the goal is of the object frame.
+  Status setGoal(const Isometry& wTo_goal) noexcept;
 
-  Status optimise(double t, const UvmsState& state) noexcept;
+  // One cycle, split at the exchange points (see the top of this file). slot: the cycle's common slot
+  // number (strictly increasing). optimise() also feeds the controller the partner positions that the
+  // link brought (fresh within position_timeout).
+  Status optimise(double t, const UvmsState& state, int32_t slot) noexcept;
   Status sendProposal(Link& link, double t) noexcept;
+  // Sends this agent's vehicle position when position_period has elapsed since the last one (no-op
+  // otherwise): the low-rate message of the vehicle-distance task.
+  Status sendPosition(Link& link, double t) noexcept;
   int receive(Link& link, double t) noexcept;
   Status coordinate() noexcept;
   Status sendScale(Link& link, double t) noexcept;
   Status finish() noexcept;
-  Status cycle(double t, const UvmsState& state, Link& link) noexcept;
+  // optimise, sendProposal, sendPosition, receive, coordinate, sendScale, receive, finish.
+  Status cycle(double t, const UvmsState& state, int32_t slot, Link& link) noexcept;
 
  private:
+  static constexpr int kOwnHistory = kMaxAgreementDelay + 1;  // own proposals / scales kept
   Status fail(Status s) noexcept;
+  void feedPartnerPositions(int32_t slot) noexcept;
+  void updateFade() noexcept;
+  Status retune() noexcept;
+  // Own entry of slot `slot` in the history (exact, else the newest older one); -1: none.
+  int ownEntry(int32_t slot) const noexcept;
 
   AgentConfig cfg_;
   std::unique_ptr<control::Controller> ctrl_;
   std::unique_ptr<icat::TwoRunModel> twoModel_;
   std::unique_ptr<icat::TwoRunData> two_;
+  // Constrained law: the re-tune hierarchy (cooperation constraint, then the controller's levels).
+  std::unique_ptr<icat::HierarchyModel> retuneModel_;
+  std::unique_ptr<icat::HierarchyData> retune_;
   std::unique_ptr<Exchange> exchange_;
   std::unique_ptr<Coordinator> coord_;
   std::unique_ptr<ExchangeSink> sink_;
   Isometry goal_ = Isometry::Identity();
   AgentCycle cyc_;
-  Proposal own_;
+  std::array<Proposal, kOwnHistory> ownHist_{};  // ring by slot; seq -1 = empty
+  std::array<int32_t, kOwnHistory> ownScaleSeq_{};
+  std::array<double, kOwnHistory> ownScale_{};
   std::array<Proposal, kMaxAgents> gathered_{};
+  std::array<Vector3, kMaxAgents> partnerPos_{};
+  std::array<bool, kMaxAgents> partnerMissing_{};
   int objectTask_ = -1;
-  int32_t seq_ = 0;
+  int32_t firstSlot_ = -1, lastSlot_ = -1, lastPositionSlot_ = -1;
+  double fadeStart_ = 1.0, fadeGoal_ = 1.0;  // current ramp of c (algorithm.md 3.5, from the current c)
+  int32_t fadeSlot_ = 0;                     // slot at which that ramp started
   Vector qdotMax_;
   Vector vMax_;
   Vector qdotRaw_;

@@ -4,16 +4,20 @@
 // xdot_i* (six numbers) plus the sender id and the cycle sequence number (msgs/coop_twist_t.lcm), with
 // the weight mu_i as a seventh number (coop_twist_mu_t), or with mu_i and the 21 numbers of the upper
 // triangle of H_i (coop_twist_ext_t) for the extended policy; the common output scale factor is one
-// more message of one number (coop_scale_t). The object is identified by the channel name
-// (COOP_<object>_TWIST[_MU|_EXT], COOP_<object>_SCALE).
+// more message of one number (coop_scale_t). The partner vehicle positions for the vehicle-distance
+// task travel at a low rate as coop_position_t. The object is identified by the channel name
+// (COOP_<object>_TWIST[_MU|_EXT], COOP_<object>_SCALE, COOP_<object>_POS).
 //
 // An Exchange is one agent's endpoint: it packs the agent's own messages into preallocated buffers and
 // validates every incoming byte string. Malformed, truncated, duplicated, out-of-order, foreign
 // (agent not in the configured partner set, or another object's channel), non-finite or out-of-range
 // messages are rejected and counted; only accepted payloads are stored, so nothing else can reach the
-// solver. For the combination of a cycle the agent asks for every partner's last accepted payload;
-// a partner whose packet of this cycle has not (yet) arrived contributes its last one (zero-order
-// hold), which is counted. Everything after construction is allocation-free and noexcept.
+// solver. Every message carries the slot number of the cycle that made it (seq). The Exchange keeps,
+// per partner, a short ring of the last kExchangeHistory accepted proposals and scales with their
+// slots, so that the combination of slot k can use every partner's payload of exactly slot k even when
+// the partner's payload of slot k + 1 has already arrived (agreement delay, agent.hpp); a partner whose
+// payload of that slot is missing contributes its newest older one (zero-order hold), which is counted.
+// Everything after construction is allocation-free and noexcept.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -29,6 +33,11 @@ namespace uvms::coop {
 inline constexpr int kMaxAgents = 8;
 // Largest encoded exchange message in bytes (coop_twist_ext_t is 238).
 inline constexpr int kMaxMessageBytes = 256;
+// Accepted proposals and scales kept per partner (>= the agent's kMaxAgreementDelay + 2, so the slot
+// k - d is still there when the partner is one cycle ahead).
+inline constexpr int kExchangeHistory = 8;
+// A partner position farther than this from the world origin is rejected as invalid [m].
+inline constexpr double kMaxPositionNorm = 1.0e6;
 
 enum class PolicyKind {
   Mean,      // paper: arithmetic mean of the xdot_i* (6 numbers)
@@ -49,14 +58,27 @@ struct Proposal {
   Matrix6 H = Matrix6::Identity();  // identity unless the extended policy sends it
 };
 
-// Encoded size in bytes of the message used by a policy (62 / 70 / 238) and of coop_scale_t (22).
+// A partner's vehicle position (coop_position_t, decoded).
+struct PartnerPosition {
+  int agent_id = -1;
+  int32_t seq = -1;  // the sender's slot of the measurement
+  double t = 0.0;    // the sender's time of the measurement [s]
+  Vector3 position = Vector3::Zero();
+};
+
+// Encoded size in bytes of the message used by a policy (62 / 70 / 238), of coop_scale_t (22) and of
+// coop_position_t (46).
 int encodedSize(PolicyKind p) noexcept;
 int scaleEncodedSize() noexcept;
+int positionEncodedSize() noexcept;
 
 // Encode into buf (capacity cap). Return the number of bytes, or -1 if cap is too small, the agent id
 // or any number is out of range or not finite (nothing invalid is ever sent).
 int encodeProposal(PolicyKind p, const Proposal& in, uint8_t* buf, int cap) noexcept;
+// scale in [0, 1] (0: the sender holds the object, agent.hpp CoopMode).
 int encodeScale(int agentId, int32_t seq, double scale, uint8_t* buf, int cap) noexcept;
+// |position| <= kMaxPositionNorm, t finite.
+int encodePosition(const PartnerPosition& in, uint8_t* buf, int cap) noexcept;
 
 // Upper triangle (row-major, 21 numbers) <-> symmetric 6 x 6.
 void packUpper(const Matrix6& H, double* out21) noexcept;
@@ -73,7 +95,8 @@ enum class Verdict {
   Duplicate,       // sequence number equal to the last accepted one from that sender
   OutOfOrder,      // sequence number lower than the last accepted one from that sender
   NonFinite,       // NaN/Inf in a payload number
-  InvalidValue,    // mu <= 0, H not a valid admissible-subspace matrix, scale outside (0, 1], seq < 0
+  InvalidValue,    // mu <= 0, H not a valid admissible-subspace matrix, scale outside [0, 1], seq < 0,
+                   // |position| > kMaxPositionNorm
 };
 const char* verdictName(Verdict v) noexcept;
 
@@ -81,9 +104,10 @@ struct ExchangeCounters {
   uint64_t accepted = 0, own_echo = 0;
   uint64_t unknown_channel = 0, truncated = 0, malformed = 0, foreign_agent = 0, duplicate = 0,
            out_of_order = 0, non_finite = 0, invalid_value = 0;
-  uint64_t held = 0;     // gather(): partner payload not of this cycle, last one held (ZOH)
+  uint64_t held = 0;     // gather(): partner payload of the requested slot missing, another one held
   uint64_t missing = 0;  // gather(): partner never heard from, left out of the combination
   uint64_t scale_held = 0, scale_missing = 0;
+  uint64_t positions_accepted = 0;  // coop_position_t messages accepted (also counted in accepted)
   uint64_t rejected() const noexcept {
     return unknown_channel + truncated + malformed + foreign_agent + duplicate + out_of_order + non_finite +
            invalid_value;
@@ -107,31 +131,45 @@ class Exchange {
   int numAgents() const noexcept { return static_cast<int>(cfg_.partners.size()) + 1; }
   const std::string& twistChannel() const noexcept { return twistChannel_; }
   const std::string& scaleChannel() const noexcept { return scaleChannel_; }
+  const std::string& positionChannel() const noexcept { return positionChannel_; }
   // Regular expression matching every cooperation channel (for transport subscriptions): "COOP_.*".
   static const char* channelPattern() noexcept { return "COOP_.*"; }
 
   // Encode own messages into the internal buffers (proposal.agent_id is forced to self_id).
   Status packProposal(const Proposal& own) noexcept;
   Status packScale(int32_t seq, double scale) noexcept;
+  Status packPosition(int32_t seq, double t, const Vector3& position) noexcept;
   const uint8_t* proposalBytes() const noexcept { return txProposal_.data(); }
   int proposalSize() const noexcept { return txProposalSize_; }
   const uint8_t* scaleBytes() const noexcept { return txScale_.data(); }
   int scaleSize() const noexcept { return txScaleSize_; }
+  const uint8_t* positionBytes() const noexcept { return txPosition_.data(); }
+  int positionSize() const noexcept { return txPositionSize_; }
 
   // Validate one received message; only Accepted ones change the stored partner payloads.
   Verdict receive(const char* channel, const uint8_t* data, int size) noexcept;
 
-  // Every agent's proposal for cycle seq in ascending agent-id order (own included, at *selfIndex):
-  // the partners' last accepted payloads (held ones counted), partners never heard from omitted
-  // (counted). Returns the number of entries written to out (capacity kMaxAgents).
+  // Every agent's proposal of slot seq in ascending agent-id order (own included, at *selfIndex):
+  // each partner's accepted payload of exactly that slot, else its newest older one (else, when every
+  // kept payload is newer, its oldest kept one), both counted as held; partners never heard from are
+  // omitted (counted). Returns the number of entries written to out (capacity kMaxAgents).
   int gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept;
-  // Common output scale factor for cycle seq: min of own and every partner's last accepted factor
-  // (held ones counted; a partner never heard from does not lower it).
+  // Common output scale factor of slot seq: min of own and every partner's factor of that slot,
+  // chosen as in gather() (held ones counted; a partner never heard from does not lower it).
   double commonScale(int32_t seq, double ownScale) noexcept;
 
-  // Number of partners whose proposal / scale of cycle seq has been accepted.
+  // Number of partners whose proposal / scale of slot seq has been accepted (and is still kept).
   int freshProposals(int32_t seq) const noexcept;
   int freshScales(int32_t seq) const noexcept;
+
+  // Partners by index 0 .. numPartners()-1 (ascending id): id, slot of the newest accepted proposal
+  // (-1: never heard from), and the newest accepted position measured before slot `before` (false:
+  // none). A position of slot n is used from slot n + 1 on, whenever it arrives, so every deployment
+  // (one process, several, lockstep or not) feeds the same positions to the same cycles.
+  int numPartners() const noexcept { return numPartners_; }
+  int partnerId(int k) const noexcept { return slots_[static_cast<std::size_t>(k)].id; }
+  int32_t newestProposalSeq(int k) const noexcept;
+  bool partnerPosition(int k, int32_t before, PartnerPosition& out) const noexcept;
 
   const ExchangeCounters& counters() const noexcept { return counters_; }
   void resetCounters() noexcept { counters_ = ExchangeCounters{}; }
@@ -140,19 +178,34 @@ class Exchange {
   int partnerIndex(int id) const noexcept;
   Verdict count(Verdict v) noexcept;
 
+  // One partner: rings of the accepted payloads (insertion order = ascending seq) and its position.
   struct Slot {
     int id = -1;
-    bool has = false, hasScale = false;
-    Proposal last;
-    int32_t scaleSeq = -1;
-    double scale = 1.0;
+    int64_t numProposals = 0, numScales = 0;  // accepted so far (ring index = count % kExchangeHistory)
+    std::array<Proposal, kExchangeHistory> proposals{};
+    std::array<int32_t, kExchangeHistory> proposalSeq{};
+    std::array<int32_t, kExchangeHistory> scaleSeq{};
+    std::array<double, kExchangeHistory> scale{};
+    int64_t numPositions = 0;
+    std::array<PartnerPosition, kExchangeHistory> positions{};
+    std::array<int32_t, kExchangeHistory> positionSeq{};
+    const Proposal& newest() const noexcept {
+      return proposals[static_cast<std::size_t>((numProposals - 1) % kExchangeHistory)];
+    }
+    int32_t newestScaleSeq() const noexcept {
+      return scaleSeq[static_cast<std::size_t>((numScales - 1) % kExchangeHistory)];
+    }
   };
+  // Ring position of the entry of slot seq (exact), else of the newest older one, else of the oldest
+  // kept one; *exact says which. -1: nothing kept.
+  static int pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,
+                  bool* exact) noexcept;
   ExchangeConfig cfg_;
-  std::string twistChannel_, scaleChannel_;
+  std::string twistChannel_, scaleChannel_, positionChannel_;
   std::array<Slot, kMaxAgents> slots_{};
   int numPartners_ = 0;
-  std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{};
-  int txProposalSize_ = 0, txScaleSize_ = 0;
+  std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{}, txPosition_{};
+  int txProposalSize_ = 0, txScaleSize_ = 0, txPositionSize_ = 0;
   ExchangeCounters counters_;
 };
 

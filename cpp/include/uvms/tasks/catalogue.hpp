@@ -105,7 +105,7 @@ struct VehicleMotionMinimalityParams {
 // "vehicle_distance" (5.9): one row per partner slot (context.partner_position[0..partners-1]),
 // d >= d_min, partner treated as static. d_min = min if min > 0, else min_ratio * d(0) where d(0) is
 // latched at the first update that sees the partner. A row whose partner is absent from the context
-// is inactive (activation 0, J 0) and its value is NaN-free (0).
+// (slot >= num_partners, or partner_missing) is inactive (activation 0, J 0) and its value is 0.
 struct VehicleDistanceParams {
   int partners = 1;
   double min = 0.0;

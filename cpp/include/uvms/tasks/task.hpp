@@ -31,7 +31,10 @@ struct TaskContext {
   double t = 0.0;                                        // controller time [s]
   Isometry wTg = Isometry::Identity();                   // goal frame of the object <o> (world, NED)
   std::array<Vector3, kMaxPartners> partner_position{};  // partner vehicle origins, world frame
-  int num_partners = 0;                                  // valid entries of partner_position
+  int num_partners = 0;                                  // slots 0 .. num_partners-1 in use
+  // A slot in use whose position is not known this cycle (e.g. its last message is too old): the task
+  // row of that slot is inactive, and the other slots keep their partners (and latched d(0)).
+  std::array<bool, kMaxPartners> partner_missing{};
 };
 
 // Plain result of one task; sized once by Task::allocate().
@@ -76,6 +79,15 @@ class Task {
 
   // Clears internal state latched during a run (e.g. the initial distance of vehicle_distance).
   virtual void reset() noexcept {}
+
+  // Number of partner-position slots of the context this task reads (vehicle_distance: its
+  // `partners`; 0: the task does not use partner positions).
+  virtual int partnerSlots() const noexcept { return 0; }
+
+  // The bound x_M / x_m (algorithm.md 3.1) of inequality row `row` as this task uses it (e.g. for run
+  // metrics: horizontal_attitude's max, vehicle_distance's latched d_m); NaN when the task has no
+  // single bound for the row or it is not known yet.
+  virtual double rowBound(int row) const noexcept;
 
  protected:
   Task(std::string name, std::string type, int rows, int dof, TaskKind kind);

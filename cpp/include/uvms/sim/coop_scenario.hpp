@@ -1,15 +1,18 @@
 // N-agent cooperative transport scenario (algorithm.md 8, 9, 10 checks 16-21): N >= 2 single-arm
-// UVMS agents grasp one rigid object and carry it to a goal. Each agent is a CoopAgent with its own
-// model, estimate and hierarchy; they exchange only encoded LCM messages over a link (LCM memq://
-// in this process, or the simulated acoustic channel). The cycle is synchronous, as in the paper:
-// all agents optimise, publish, receive, coordinate, publish their scale factor, receive, finish; then
-// each agent's state is integrated with its own command (kinematic step of section 4).
+// UVMS agents grasp one rigid object and carry it to a goal. Each agent is a coop::CoopAgent with its
+// own model, estimate and hierarchy; they exchange only encoded LCM messages over a link (LCM memq://
+// in this process, or the simulated acoustic channel), the partner vehicle positions of the
+// vehicle-distance task included (no oracle). The cycle is synchronous, as in the paper (agreement
+// delay 0, slot = step index): all agents optimise, publish their proposal (and position when due),
+// receive, coordinate, publish their scale factor, receive, finish; then each agent's state is
+// integrated with its own command (kinematic step of section 4).
 //
 // Scenario YAML (config/coop_2.yaml, config/coop_3.yaml document every key):
 //   agent_config: FILE           the agents' controller YAML (relative to the scenario file)
 //   object: NAME                 channel prefix COOP_<NAME>_*
 //   policy: mean|weighted|projected   mu0, mu_length_m, output_scaling, vehicle_velocity_max [6]
-//   optimum: two_run|one_run     how each agent computes xdot_i* (agent.hpp OptimumKind)
+//   law: paper|constrained       the cooperative law (agent.hpp Law)
+//   position_period, position_timeout, exchange_timeout, transition_time   [s] (agent.hpp AgentConfig)
 //   dt, duration                 [s]
 //   object_start: {position, rpy_deg}   goal: {position, rpy_deg}
 //   goal_tolerance_m, goal_tolerance_rad
@@ -17,7 +20,8 @@
 //   agents: [{id, grasp_yaw_deg}, ...]  agent i grasps the object rotated by grasp_yaw about the
 //           object z axis; its vehicle starts where its arm, at the nominal posture q0, holds it.
 //
-// Outputs: preallocated per-cycle records for every agent, the acceptance metrics, and optionally
+// Outputs: preallocated per-cycle records for every agent, the acceptance metrics (ScenarioMetrics,
+// per agent AgentMetrics: definitions there), and optionally
 // one LCM log holding every agent's telemetry (UVMS_*_<id>, readable by uvms.summary / uvms.plot)
 // and every exchanged message (COOP_*), in time order.
 #pragma once
@@ -31,10 +35,8 @@
 #include "uvms/core/types.hpp"
 
 namespace uvms::sim {
-class TelemetryLog;
-}
 
-namespace uvms::coop {
+class TelemetryLog;
 
 struct ScenarioAgent {
   int id = 0;
@@ -45,9 +47,11 @@ struct ScenarioConfig {
   std::string file;          // the scenario YAML (for messages)
   std::string agent_config;  // absolute path of the agents' controller YAML
   std::string object = "OBJ";
-  PolicyParams policy;
-  OptimumKind optimum = OptimumKind::TwoRun;
+  coop::PolicyParams policy;
+  coop::Law law = coop::Law::Paper;
   bool output_scaling = true;
+  double position_period = 1.0, position_timeout = 5.0;  // s (agent.hpp AgentConfig)
+  double exchange_timeout = 0.5, transition_time = 1.0;  // s
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
   double dt = 0.01;
   double duration = 150.0;
@@ -55,7 +59,7 @@ struct ScenarioConfig {
   Isometry goal = Isometry::Identity();
   double goal_tolerance_m = 0.01, goal_tolerance_rad = 0.01;
   std::string link = "memq";  // memq | acoustic
-  AcousticParams acoustic;
+  coop::AcousticParams acoustic;
   std::vector<ScenarioAgent> agents;
 };
 
@@ -65,15 +69,43 @@ ScenarioConfig loadScenario(const std::string& path);
 // Per-agent records, one column per cycle, preallocated for the whole run.
 struct AgentRecords {
   int id = 0;
-  Matrix q, qdot;                          // nq x N
-  Matrix vehicle_position;                 // 3 x N
-  Matrix vehicle_velocity;                 // 6 x N (body)
-  Matrix object_position;                  // 3 x N own estimate
-  Matrix position_error;                   // 3 x N  p_g - p_o (own estimate)
-  Matrix orientation_error;                // 3 x N  rho(R_o, R_g)
-  Matrix xstar, xc, realised;              // 6 x N
-  Vector mu, scale, tilt;                  // N
-  Eigen::VectorXi partners_fresh, status;  // N
+  Matrix q, qdot;                           // nq x N
+  Matrix vehicle_position;                  // 3 x N
+  Matrix vehicle_velocity;                  // 6 x N (body)
+  Matrix object_position;                   // 3 x N own estimate
+  Matrix position_error;                    // 3 x N  p_g - p_o (own estimate)
+  Matrix orientation_error;                 // 3 x N  rho(R_o, R_g)
+  Matrix xstar, xc, realised;               // 6 x N
+  Vector mu, scale, tilt;                   // N
+  Eigen::VectorXi partners_fresh, status;   // N
+  Eigen::VectorXi partner_positions, mode;  // N: positions fed to the VVD task, coop::CoopMode
+  Vector fade;                              // N: cooperation factor c
+};
+
+// Per-agent figures of a run (the README's law table; all over the whole run unless stated).
+struct AgentMetrics {
+  int id = 0;
+  double final_position_error_m = 0.0, final_orientation_error_rad = 0.0;  // own estimate, last cycle
+  // The first record time from which on |p_g - p_o| < 1 cm in every later cycle of the run; NaN when
+  // the last cycle is not below 1 cm.
+  double time_to_1cm_s = 0.0;
+  // Mean over the cycles of |linear part of the realised object twist| and of |linear part of xref|
+  // (the object task's reference); speed_ratio = the first / the second (NaN if the latter is 0).
+  double mean_speed_mps = 0.0, mean_ref_speed_mps = 0.0, speed_ratio = 0.0;
+  double min_joint_margin_rad = 1e300;  // min over joints and cycles to the URDF limits
+  double max_tilt_rad = 0.0;            // max over cycles of the vehicle's tilt
+  // Worst safety-row violation: over the cycles where an inequality row's effective activation
+  // (task activation x level a_T) is >= 0.5 and its reference xref_row != 0, the largest
+  // max(0, -sign(xref_row) J_row ydot) with ydot the command as executed: the velocity with which the
+  // row moves against its own reference. Task (index in the agent's controller), row and time of the
+  // worst one (-1: none).
+  double max_safety_row_violation = 0.0;
+  int violation_task = -1;
+  int violation_row = -1;
+  double violation_t = 0.0;
+  // End-of-run activation (task activation x level a_T) of every row of every inequality task
+  // (JL, MAN, HA, VVD), by task name.
+  std::vector<std::pair<std::string, Vector>> final_safety_activations;
 };
 
 struct ScenarioMetrics {
@@ -89,6 +121,7 @@ struct ScenarioMetrics {
   double max_halves_mismatch = 0.0;        // projected policy: max |xt_i - xt_j| of the agents' halves
   double min_scale = 1.0;                  // smallest common scale factor applied
   int failed_cycles = 0;                   // cycles in which some agent returned an error
+  std::vector<AgentMetrics> agent;         // per agent, in scenario order
 };
 
 struct ScenarioOptions {
@@ -96,7 +129,7 @@ struct ScenarioOptions {
   // Overrides (< 0 / empty: keep the YAML's)
   int agents = -1;  // use the first N agents of the file
   std::string policy;
-  std::string optimum;  // two_run | one_run
+  std::string law;  // paper | constrained
   double dt = -1.0, duration = -1.0;
   bool has_goal = false;
   Isometry goal = Isometry::Identity();
@@ -122,8 +155,8 @@ class CoopScenario {
   double dt() const noexcept { return cfg_.dt; }
   const ScenarioConfig& config() const noexcept { return cfg_; }
   int numAgents() const noexcept { return static_cast<int>(agents_.size()); }
-  const CoopAgent& agent(int i) const noexcept { return *agents_[static_cast<std::size_t>(i)]; }
-  CoopAgent& agent(int i) noexcept { return *agents_[static_cast<std::size_t>(i)]; }
+  const coop::CoopAgent& agent(int i) const noexcept { return *agents_[static_cast<std::size_t>(i)]; }
+  coop::CoopAgent& agent(int i) noexcept { return *agents_[static_cast<std::size_t>(i)]; }
   const UvmsState& state(int i) const noexcept { return states_[static_cast<std::size_t>(i)]; }
   const AgentRecords& records(int i) const noexcept { return rec_[static_cast<std::size_t>(i)]; }
   const Vector& time() const noexcept { return t_; }
@@ -131,26 +164,28 @@ class CoopScenario {
   const Isometry& goal() const noexcept { return goal_; }
   const Isometry& objectStart() const noexcept { return cfg_.object_start; }
   double tiltBound() const noexcept { return tiltMax_; }
-  const Link& link(int i) const noexcept { return *links_[static_cast<std::size_t>(i)]; }
+  const coop::Link& link(int i) const noexcept { return *links_[static_cast<std::size_t>(i)]; }
   // Bytes of one exchange message of the configured policy (62 / 70 / 238) and of the scale message.
-  int bytesPerExchangeMessage() const noexcept { return encodedSize(cfg_.policy.kind); }
+  int bytesPerExchangeMessage() const noexcept { return coop::encodedSize(cfg_.policy.kind); }
   int64_t exchangeMessagesLogged() const noexcept { return exLogged_; }
 
  private:
   void logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept;
   void record(Status s) noexcept;
   void logCycle() noexcept;
+  void recordAgentMetrics(int i) noexcept;
+  void finishMetrics() noexcept;  // the end-of-run figures as of the last step
 
   ScenarioConfig cfg_;
   ScenarioOptions opt_;
   Isometry goal_ = Isometry::Identity();
-  std::vector<std::unique_ptr<CoopAgent>> agents_;
+  std::vector<std::unique_ptr<coop::CoopAgent>> agents_;
   std::vector<UvmsState> states_;
-  std::unique_ptr<LcmBus> bus_;
-  std::unique_ptr<AcousticMedium> medium_;
-  std::vector<std::unique_ptr<Link>> links_;
+  std::unique_ptr<coop::LcmBus> bus_;
+  std::unique_ptr<coop::AcousticMedium> medium_;
+  std::vector<std::unique_ptr<coop::Link>> links_;
   std::vector<AgentRecords> rec_;
-  std::vector<std::unique_ptr<sim::TelemetryLog>> tlogs_;
+  std::vector<std::unique_ptr<TelemetryLog>> tlogs_;
   std::vector<std::string> tlogPaths_;
   void* exLog_ = nullptr;  // lcm_eventlog_t of the exchanged messages
   std::string exLogPath_;
@@ -160,9 +195,11 @@ class CoopScenario {
   ScenarioMetrics met_;
   double tiltMax_ = 0.0;
   int total_ = 0, k_ = 0;
-  std::vector<Vector3> partnerPos_;
   std::vector<Vector> prevYdot_;
   Vector6 prevXc_ = Vector6::Zero();
+  std::vector<int> lastAbove1cm_;  // per agent: last step with |e_p| >= 1 cm (-1: none)
+  std::vector<double> speedSum_, refSpeedSum_;
+  std::vector<std::vector<int>> safetyTasks_;  // per agent: indices of its inequality tasks
 };
 
-}  // namespace uvms::coop
+}  // namespace uvms::sim

@@ -1,4 +1,4 @@
-#include "uvms/coop/scenario.hpp"
+#include "uvms/sim/coop_scenario.hpp"
 
 #include <lcm/eventlog.h>
 #include <yaml-cpp/yaml.h>
@@ -8,14 +8,25 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 
+#include "uvms/coop/grasp.hpp"
 #include "uvms/model/lie.hpp"
 #include "uvms/sim/mission.hpp"
 #include "uvms/sim/telemetry.hpp"
 #include "uvms/tasks/config.hpp"
 
-namespace uvms::coop {
+namespace uvms::sim {
+
+using coop::AcousticLink;
+using coop::AcousticMedium;
+using coop::AgentConfig;
+using coop::AgentCycle;
+using coop::CoopAgent;
+using coop::LcmBus;
+using coop::LcmLink;
+using coop::PolicyKind;
 
 namespace {
 
@@ -26,24 +37,6 @@ std::string resolve(const std::string& base, const std::string& rel) {
   fs::path p(rel);
   if (p.is_absolute()) return p.string();
   return (fs::path(base).parent_path() / p).lexically_normal().string();
-}
-
-Matrix3 rotZ(double a) {
-  Matrix3 R;
-  R << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
-  return R;
-}
-
-// A task parameter of the agents' YAML (first task of the given type), or def.
-double agentTaskParam(const std::string& file, const std::string& type, const std::string& key, double def) {
-  try {
-    YAML::Node root = YAML::LoadFile(file);
-    if (root["tasks"] && root["tasks"].IsSequence())
-      for (const auto& t : root["tasks"])
-        if (t["type"] && t["type"].as<std::string>() == type && t[key]) return t[key].as<double>();
-  } catch (const YAML::Exception&) {
-  }
-  return def;
 }
 
 }  // namespace
@@ -59,7 +52,7 @@ ScenarioConfig loadScenario(const std::string& path) {
   c.object = root.getString("object", "OBJ");
   const std::string pol = root.getString("policy", "weighted");
   try {
-    c.policy.kind = parsePolicy(pol);
+    c.policy.kind = coop::parsePolicy(pol);
   } catch (const std::invalid_argument& e) {
     root.fail("policy", e.what());
   }
@@ -67,14 +60,21 @@ ScenarioConfig loadScenario(const std::string& path) {
   root.checkPositive("mu0", c.policy.mu0);
   c.policy.mu_length_m = root.getDouble("mu_length_m", 0.0);
   root.checkNonNegative("mu_length_m", c.policy.mu_length_m);
-  const std::string opt = root.getString("optimum", "two_run");
-  if (opt == "two_run")
-    c.optimum = OptimumKind::TwoRun;
-  else if (opt == "one_run")
-    c.optimum = OptimumKind::OneRun;
-  else
-    root.fail("optimum", "must be two_run or one_run (got '" + opt + "')");
+  const std::string law = root.getString("law", coop::lawName(c.law));
+  try {
+    c.law = coop::parseLaw(law);
+  } catch (const std::invalid_argument& e) {
+    root.fail("law", e.what());
+  }
   c.output_scaling = root.getBool("output_scaling", true);
+  c.position_period = root.getDouble("position_period", c.position_period);
+  root.checkPositive("position_period", c.position_period);
+  c.position_timeout = root.getDouble("position_timeout", c.position_timeout);
+  root.checkPositive("position_timeout", c.position_timeout);
+  c.exchange_timeout = root.getDouble("exchange_timeout", c.exchange_timeout);
+  root.checkPositive("exchange_timeout", c.exchange_timeout);
+  c.transition_time = root.getDouble("transition_time", c.transition_time);
+  root.checkNonNegative("transition_time", c.transition_time);
   const Vector vmax = root.getVector("vehicle_velocity_max", 6, c.vehicle_velocity_max);
   for (int i = 0; i < 6; ++i)
     if (!(vmax(i) > 0.0) || !std::isfinite(vmax(i)))
@@ -107,8 +107,8 @@ ScenarioConfig loadScenario(const std::string& path) {
   }
   auto list = root.childList("agents");
   if (list.size() < 2) root.fail("agents", "at least two agents are needed");
-  if (static_cast<int>(list.size()) > kMaxAgents)
-    root.fail("agents", "at most " + std::to_string(kMaxAgents) + " agents");
+  if (static_cast<int>(list.size()) > coop::kMaxAgents)
+    root.fail("agents", "at most " + std::to_string(coop::kMaxAgents) + " agents");
   for (auto& a : list) {
     ScenarioAgent sa;
     sa.id = a.requireInt("id");
@@ -132,15 +132,8 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
                                   " (at least 2)");
     cfg_.agents.resize(static_cast<std::size_t>(opt.agents));
   }
-  if (!opt.policy.empty()) cfg_.policy.kind = parsePolicy(opt.policy);
-  if (!opt.optimum.empty()) {
-    if (opt.optimum == "two_run")
-      cfg_.optimum = OptimumKind::TwoRun;
-    else if (opt.optimum == "one_run")
-      cfg_.optimum = OptimumKind::OneRun;
-    else
-      throw std::invalid_argument(where + "optimum must be two_run or one_run (got '" + opt.optimum + "')");
-  }
+  if (!opt.policy.empty()) cfg_.policy.kind = coop::parsePolicy(opt.policy);
+  if (!opt.law.empty()) cfg_.law = coop::parseLaw(opt.law);
   if (opt.dt > 0.0) cfg_.dt = opt.dt;
   if (opt.duration > 0.0) cfg_.duration = opt.duration;
   if (!(std::isfinite(cfg_.dt) && cfg_.dt > 0.0 && std::isfinite(cfg_.duration) && cfg_.duration > 0.0))
@@ -163,44 +156,42 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     ac.object = cfg_.object;
     ac.policy = cfg_.policy;
     ac.output_scaling = cfg_.output_scaling;
-    ac.optimum = cfg_.optimum;
+    ac.law = cfg_.law;
     ac.vehicle_velocity_max = cfg_.vehicle_velocity_max;
     ac.has_goal = true;
     ac.goal = goal_;
-    const Matrix3 Rgrasp = rotZ(cfg_.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * kPi / 180.0);
-    ac.tool_to_object = Isometry::Identity();
-    ac.tool_to_object.linear() = Rgrasp.transpose();
+    ac.tool_to_object =
+        coop::graspRotation(cfg_.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * kPi / 180.0);
+    // Synchronous cycle (algorithm.md 8.2): slot = step index, no agreement delay.
+    ac.period = cfg_.dt;
+    ac.agreement_delay = 0;
+    ac.exchange_timeout = cfg_.exchange_timeout;
+    ac.transition_time = cfg_.transition_time;
+    ac.position_period = cfg_.position_period;
+    ac.position_timeout = cfg_.position_timeout;
     agents_.push_back(std::make_unique<CoopAgent>(ac));
-    const UvmsModel& m = agents_.back()->model();
-    UvmsState s(m);
-    s.q = m.q0();
-    s.wTv = Isometry::Identity();
-    UvmsData d(m);
-    if (!ok(updateKinematics(m, s, d)))
-      throw std::invalid_argument(where + "cannot evaluate the kinematics at the nominal posture");
-    const Isometry vTo = d.arm[0].wTt;  // with wTv = I
-    Isometry grasp = cfg_.object_start;
-    grasp.linear() = cfg_.object_start.linear() * Rgrasp;
-    s.wTv = grasp * vTo.inverse();
-    s.wTv.linear() = orthonormalize(s.wTv.linear());
-    states_.push_back(s);
+    states_.push_back(coop::graspStartState(agents_.back()->model(), cfg_.object_start, ac.tool_to_object));
   }
-  // Bounds for the metrics (from the agents' YAML, as the tasks use them).
-  tiltMax_ = agentTaskParam(cfg_.agent_config, "horizontal_attitude", "max", 0.2);
-  double d0 = 1e300;
-  for (int i = 0; i < N; ++i)
-    for (int j = i + 1; j < N; ++j)
-      d0 = std::min(d0, (states_[static_cast<std::size_t>(i)].wTv.translation() -
-                         states_[static_cast<std::size_t>(j)].wTv.translation())
-                            .norm());
-  const double dmin = agentTaskParam(cfg_.agent_config, "vehicle_distance", "min", 0.0);
-  met_.vvd_min_distance_m =
-      dmin > 0.0 ? dmin : agentTaskParam(cfg_.agent_config, "vehicle_distance", "min_ratio", 0.6) * d0;
+  // Bounds for the metrics, from the parsed tasks (as the controller uses them): the tilt bound of the
+  // horizontal-attitude task (none: no bound, +inf); d_m of the vehicle-distance task is latched in the
+  // first cycles and read in record(). Inequality tasks are the safety rows of the metrics.
+  tiltMax_ = std::numeric_limits<double>::infinity();
+  safetyTasks_.resize(static_cast<std::size_t>(N));
+  for (int i = 0; i < N; ++i) {
+    const control::Controller& c = agents_[static_cast<std::size_t>(i)]->controller();
+    for (int k = 0; k < c.numTasks(); ++k) {
+      if (c.task(k).kind() == tasks::TaskKind::Inequality)
+        safetyTasks_[static_cast<std::size_t>(i)].push_back(k);
+      if (i == 0 && c.task(k).type() == "horizontal_attitude")
+        tiltMax_ = std::min(tiltMax_, c.task(k).rowBound(0));
+    }
+  }
+  met_.vvd_min_distance_m = 0.0;
 
   // Links: bytes only.
   if (cfg_.link == "memq") {
     bus_ = std::make_unique<LcmBus>("memq://");
-    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<LcmLink>(*bus_, 64 * kMaxAgents));
+    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<LcmLink>(*bus_, 64 * coop::kMaxAgents));
   } else {
     medium_ = std::make_unique<AcousticMedium>(cfg_.acoustic);
     for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<AcousticLink>(*medium_));
@@ -210,6 +201,10 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   t_ = Vector::Zero(total_);
   rec_.resize(static_cast<std::size_t>(N));
   prevYdot_.resize(static_cast<std::size_t>(N));
+  lastAbove1cm_.assign(static_cast<std::size_t>(N), -1);
+  speedSum_.assign(static_cast<std::size_t>(N), 0.0);
+  refSpeedSum_.assign(static_cast<std::size_t>(N), 0.0);
+  met_.agent.resize(static_cast<std::size_t>(N));
   for (int i = 0; i < N; ++i) {
     AgentRecords& r = rec_[static_cast<std::size_t>(i)];
     const int nq = agents_[static_cast<std::size_t>(i)]->model().nq();
@@ -229,10 +224,17 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     r.tilt.setZero(total_);
     r.partners_fresh.setZero(total_);
     r.status.setZero(total_);
+    r.partner_positions.setZero(total_);
+    r.mode.setZero(total_);
+    r.fade.setZero(total_);
+    AgentMetrics& am = met_.agent[static_cast<std::size_t>(i)];
+    am.id = r.id;
+    const control::Controller& c = agents_[static_cast<std::size_t>(i)]->controller();
+    for (int k : safetyTasks_[static_cast<std::size_t>(i)])
+      am.final_safety_activations.emplace_back(c.task(k).name(), Vector::Zero(c.task(k).rows()));
     prevYdot_[static_cast<std::size_t>(i)] =
         Vector::Zero(agents_[static_cast<std::size_t>(i)]->model().dof());
   }
-  partnerPos_.resize(static_cast<std::size_t>(kMaxAgents));
 
   // Logs: one telemetry log per agent and one of the exchanged messages while running, merged into
   // log_path (time order) by finishLog().
@@ -308,28 +310,27 @@ Status CoopScenario::step() noexcept {
   auto note = [&first](Status s) {
     if (ok(first) && !ok(s)) first = s;
   };
-  // Partner positions for the vehicle-distance task (simulation oracle, algorithm.md 8.6).
-  for (int i = 0; i < N; ++i) {
-    int n = 0;
-    for (int j = 0; j < N; ++j)
-      if (j != i)
-        partnerPos_[static_cast<std::size_t>(n++)] = states_[static_cast<std::size_t>(j)].wTv.translation();
-    agents_[static_cast<std::size_t>(i)]->setPartnerPositions(partnerPos_.data(), n);
-  }
+  const auto slot = static_cast<int32_t>(k_);
   for (int i = 0; i < N; ++i)
-    note(agents_[static_cast<std::size_t>(i)]->optimise(t, states_[static_cast<std::size_t>(i)]));
+    note(agents_[static_cast<std::size_t>(i)]->optimise(t, states_[static_cast<std::size_t>(i)], slot));
   for (int i = 0; i < N; ++i) {
     CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
-    if (ok(a.sendProposal(*links_[static_cast<std::size_t>(i)], t)))
+    coop::Link& l = *links_[static_cast<std::size_t>(i)];
+    if (ok(a.sendProposal(l, t)))
       logMessage(a.exchange().twistChannel().c_str(), a.exchange().proposalBytes(),
                  a.exchange().proposalSize(), t);
+    // The partners' vehicle-distance task gets this position only through the link (no oracle).
+    const uint64_t sent = l.counters().sent;
+    if (ok(a.sendPosition(l, t)) && l.counters().sent > sent)
+      logMessage(a.exchange().positionChannel().c_str(), a.exchange().positionBytes(),
+                 a.exchange().positionSize(), t);
   }
   for (int i = 0; i < N; ++i)
     agents_[static_cast<std::size_t>(i)]->receive(*links_[static_cast<std::size_t>(i)], t);
   for (int i = 0; i < N; ++i) note(agents_[static_cast<std::size_t>(i)]->coordinate());
   for (int i = 0; i < N; ++i) {
     CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
-    if (cfg_.output_scaling && ok(a.sendScale(*links_[static_cast<std::size_t>(i)], t)))
+    if (ok(a.sendScale(*links_[static_cast<std::size_t>(i)], t)))
       logMessage(a.exchange().scaleChannel().c_str(), a.exchange().scaleBytes(), a.exchange().scaleSize(), t);
   }
   for (int i = 0; i < N; ++i)
@@ -337,6 +338,7 @@ Status CoopScenario::step() noexcept {
   for (int i = 0; i < N; ++i) note(agents_[static_cast<std::size_t>(i)]->finish());
   t_(k_) = t;
   record(first);
+  finishMetrics();
   if (!tlogs_.empty()) logCycle();
   for (int i = 0; i < N; ++i) {
     const CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
@@ -380,6 +382,10 @@ void CoopScenario::record(Status s) noexcept {
     r.tilt(k) = sim::MissionRunner::tiltOf(st.wTv);
     r.partners_fresh(k) = c.partners_fresh;
     r.status(k) = static_cast<int>(c.status);
+    r.partner_positions(k) = c.partner_positions;
+    r.mode(k) = static_cast<int>(c.mode);
+    r.fade(k) = c.fade;
+    recordAgentMetrics(i);
     if (t_(k) >= 2.0 - 1e-9) met_.max_tilt_after_2s_rad = std::max(met_.max_tilt_after_2s_rad, r.tilt(k));
     const UvmsModel& m = a.model();
     const Vector& qmin = m.arm(0).q_min;
@@ -414,6 +420,72 @@ void CoopScenario::record(Status s) noexcept {
   const Vector6& xc = agents_[0]->last().xc;
   if (k > 0) met_.max_xc_step = std::max(met_.max_xc_step, (xc - prevXc_).norm());
   prevXc_ = xc;
+}
+
+// Per-agent figures of AgentMetrics (definitions in coop_scenario.hpp), updated every cycle.
+void CoopScenario::recordAgentMetrics(int i) noexcept {
+  const auto ui = static_cast<std::size_t>(i);
+  const int k = k_;
+  const CoopAgent& a = *agents_[ui];
+  const AgentCycle& c = a.last();
+  const control::Controller& ctl = a.controller();
+  const AgentRecords& r = rec_[ui];
+  AgentMetrics& am = met_.agent[ui];
+  if (r.position_error.col(k).norm() >= 0.01) lastAbove1cm_[ui] = k;
+  speedSum_[ui] += c.realised_twist.head<3>().norm();
+  refSpeedSum_[ui] += c.xref.head<3>().norm();
+  am.max_tilt_rad = std::max(am.max_tilt_rad, r.tilt(k));
+  const UvmsModel& m = a.model();
+  const Vector& qmin = m.arm(0).q_min;
+  const Vector& qmax = m.arm(0).q_max;
+  for (int j = 0; j < m.nq(); ++j)
+    am.min_joint_margin_rad =
+        std::min(am.min_joint_margin_rad, std::min(r.q(j, k) - qmin(j), qmax(j) - r.q(j, k)));
+  const Vector& aT = ctl.levelTransition();
+  std::size_t n = 0;
+  for (int ti : safetyTasks_[ui]) {
+    const tasks::TaskOutput& o = ctl.taskOutput(ti);
+    const double levelA = aT(ctl.taskLevel(ti));
+    Vector& fin = am.final_safety_activations[n++].second;
+    for (int row = 0; row < o.activation.size(); ++row) {
+      const double act = o.activation(row) * levelA;
+      fin(row) = act;
+      const double ref = o.reference(row);
+      if (act < 0.5 || ref == 0.0) continue;
+      const double against = -(ref > 0.0 ? 1.0 : -1.0) * o.J.row(row).dot(c.ydot);
+      if (against > am.max_safety_row_violation) {
+        am.max_safety_row_violation = against;
+        am.violation_task = ti;
+        am.violation_row = row;
+        am.violation_t = t_(k);
+      }
+    }
+    // d_m of the vehicle-distance task, latched when the first partner position arrived.
+    if (ctl.task(ti).partnerSlots() > 0)
+      for (int row = 0; row < o.activation.size(); ++row) {
+        const double dm = ctl.task(ti).rowBound(row);
+        if (std::isfinite(dm) && (met_.vvd_min_distance_m <= 0.0 || dm < met_.vvd_min_distance_m))
+          met_.vvd_min_distance_m = dm;
+      }
+  }
+}
+
+void CoopScenario::finishMetrics() noexcept {
+  const int last = k_;
+  for (int i = 0; i < numAgents(); ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    AgentMetrics& am = met_.agent[ui];
+    const AgentRecords& r = rec_[ui];
+    am.final_position_error_m = r.position_error.col(last).norm();
+    am.final_orientation_error_rad = r.orientation_error.col(last).norm();
+    const int above = lastAbove1cm_[ui];
+    am.time_to_1cm_s = above == last ? std::numeric_limits<double>::quiet_NaN() : t_(above + 1);
+    const double steps = static_cast<double>(last + 1);
+    am.mean_speed_mps = speedSum_[ui] / steps;
+    am.mean_ref_speed_mps = refSpeedSum_[ui] / steps;
+    am.speed_ratio = am.mean_ref_speed_mps > 0.0 ? am.mean_speed_mps / am.mean_ref_speed_mps
+                                                 : std::numeric_limits<double>::quiet_NaN();
+  }
 }
 
 void CoopScenario::logCycle() noexcept {
@@ -507,4 +579,4 @@ void CoopScenario::finishLog() {
   for (const auto& p : parts) std::remove(p.c_str());
 }
 
-}  // namespace uvms::coop
+}  // namespace uvms::sim

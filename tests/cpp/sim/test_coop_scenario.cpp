@@ -7,11 +7,13 @@
 #include <map>
 #include <string>
 
+#include "support/alloc_counter.hpp"
 #include "support/temp_path.hpp"
-#include "uvms/coop/scenario.hpp"
+#include "uvms/sim/coop_scenario.hpp"
 
 using namespace uvms;
 using namespace uvms::coop;
+using namespace uvms::sim;
 
 namespace {
 
@@ -29,10 +31,10 @@ struct Outcome {
 };
 
 Outcome runScenario(const std::string& file, const std::string& policy, double dt = -1.0,
-                    double duration = -1.0, const std::string& log = "", const std::string& optimum = "") {
+                    double duration = -1.0, const std::string& log = "", const std::string& law = "") {
   ScenarioOptions o;
   o.policy = policy;
-  o.optimum = optimum;
+  o.law = law;
   o.dt = dt;
   o.duration = duration;
   o.log_path = log;
@@ -86,13 +88,28 @@ TEST(CoopScenario, TwoVehiclesWeightedChecks16to18) {
       o.m.min_joint_margin_rad);
 }
 
-TEST(CoopScenario, TwoVehiclesPaperSecondRunOptimum) {
-  // The paper's second-run optimum xdot_i* (optimum: two_run) instead of the shipped one_run.
-  const Outcome o = runScenario("coop_2.yaml", "weighted", -1.0, -1.0, "", "two_run");
-  expectAcceptance(o, "2 vehicles, weighted, two_run optimum");
-  std::printf(
-      "[coop_2 weighted two_run] err a %.4g m / %.4g rad, b %.4g m / %.4g rad, mismatch %.3g, drift %.4g m\n",
-      o.ep[0], o.eo[0], o.ep[1], o.eo[1], o.m.max_object_twist_mismatch, o.m.max_estimate_drift_m);
+TEST(CoopScenario, TwoVehiclesBothLaws) {
+  // Each law on the 2-vehicle weighted run (the shipped default law is also run by the tests above).
+  for (const char* law : {"paper", "constrained"}) {
+    const Outcome o = runScenario("coop_2.yaml", "weighted", -1.0, -1.0, "", law);
+    expectAcceptance(o, std::string("2 vehicles, weighted, law ") + law);
+    std::printf(
+        "[coop_2 weighted %s] err a %.4g m / %.4g rad, b %.4g m / %.4g rad, mismatch %.3g, drift %.4g m, "
+        "worst violation %.3g / %.3g\n",
+        law, o.ep[0], o.eo[0], o.ep[1], o.eo[1], o.m.max_object_twist_mismatch, o.m.max_estimate_drift_m,
+        o.m.agent[0].max_safety_row_violation, o.m.agent[1].max_safety_row_violation);
+    // The per-agent figures agree with the records they summarise.
+    for (std::size_t i = 0; i < 2; ++i) {
+      const AgentMetrics& am = o.m.agent[i];
+      EXPECT_DOUBLE_EQ(am.final_position_error_m, o.ep[i]);
+      EXPECT_LE(am.time_to_1cm_s, 150.0);
+      EXPECT_GT(am.time_to_1cm_s, 10.0);  // 9.7 m at <= 0.25 m/s takes > 38 s
+      EXPECT_GT(am.speed_ratio, 0.5);
+      EXPECT_LE(am.speed_ratio, 1.0 + 1e-9);
+      EXPECT_GE(am.min_joint_margin_rad, o.m.min_joint_margin_rad);
+      EXPECT_EQ(am.final_safety_activations.size(), 4u);  // JL, MAN, HA, VVD
+    }
+  }
 }
 
 TEST(CoopScenario, TwoVehiclesMeanAndProjected) {
@@ -168,8 +185,35 @@ TEST(CoopScenario, DeterministicAndLogHoldsEveryAgentAndMessage) {
   }
   EXPECT_EQ(count["COOP_BAR_TWIST_MU"], 3 * 300);
   EXPECT_EQ(count["COOP_BAR_SCALE"], 3 * 300);
+  EXPECT_EQ(count["COOP_BAR_POS"], 3 * 3);  // every position_period = 1 s, the first at t = 0
   EXPECT_EQ(sizes["COOP_BAR_TWIST_MU"], 70);
   EXPECT_EQ(sizes["COOP_BAR_SCALE"], 22);
+  EXPECT_EQ(sizes["COOP_BAR_POS"], 46);
+}
+
+TEST(CoopScenario, VehicleDistanceUsesThePositionsFromTheLink) {
+  // No oracle: the vehicle-distance task sees a partner only once its position message arrived (from
+  // the second cycle on), and the partner positions it uses are the ones sent, not the current states.
+  ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
+  sc.position_period = 0.5;
+  ScenarioOptions o;
+  o.duration = 2.0;
+  CoopScenario s(sc, o);
+  const Vector3 sent1 = s.state(1).wTv.translation();  // agent index 1's position at t = 0 (sent then)
+  s.run(1);
+  EXPECT_EQ(s.agent(0).last().partner_positions, 0);
+  EXPECT_EQ(s.agent(0).controller().context().num_partners, 2);
+  EXPECT_TRUE(s.agent(0).controller().context().partner_missing[0]);
+  s.run(30);
+  const control::Controller& c = s.agent(0).controller();
+  EXPECT_EQ(s.agent(0).last().partner_positions, 2);
+  EXPECT_FALSE(c.context().partner_missing[0]);
+  EXPECT_EQ(c.context().partner_position[0], sent1);  // held until the next message at 0.5 s
+  EXPECT_NE(s.state(1).wTv.translation(), sent1);     // the partner has moved since
+  EXPECT_GT(s.agent(0).exchange().counters().positions_accepted, 0u);
+  EXPECT_GT(s.metrics().vvd_min_distance_m, 1.0);  // latched d_m = 0.6 d(0)
+  // The position messages count in the link's bytes.
+  EXPECT_GE(s.link(0).counters().bytes_sent, static_cast<uint64_t>(31 * (70 + 22) + 46));
 }
 
 TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
@@ -204,4 +248,23 @@ TEST(CoopScenario, ConfigurationErrors) {
   o.agents = -1;
   o.policy = "median";
   EXPECT_THROW(CoopScenario(loadScenario(cfg("coop_2.yaml")), o), std::invalid_argument);
+  o.policy = "";
+  o.law = "hybrid";
+  EXPECT_THROW(CoopScenario(loadScenario(cfg("coop_2.yaml")), o), std::invalid_argument);
+}
+
+TEST(CoopScenario, StepIsAllocationFree) {
+  // The whole scenario step (all agents, positions, records, metrics) without a log.
+  ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
+  sc.link = "acoustic";
+  for (Law law : {Law::Paper, Law::Constrained}) {
+    sc.law = law;
+    ScenarioOptions o;
+    o.duration = 2.0;
+    CoopScenario s(sc, o);
+    s.run(10);
+    uvms::testing::AllocationCounter counter;
+    s.run(150);
+    EXPECT_EQ(counter.count(), 0u) << lawName(law);
+  }
 }
