@@ -1,35 +1,32 @@
 #include "uvms/coop/grasp.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "uvms/model/lie.hpp"
 
 namespace uvms::coop {
 
-Isometry toolToObjectForGraspYaw(double yaw_deg) noexcept {
-  constexpr double kPi = 3.14159265358979323846;
-  const double a = yaw_deg * kPi / 180.0;
-  Isometry T = Isometry::Identity();
-  T.linear() << std::cos(a), std::sin(a), 0.0, -std::sin(a), std::cos(a), 0.0, 0.0, 0.0, 1.0;
-  return T;
+Isometry graspRotation(double yaw) noexcept {
+  Matrix3 R;  // the grasp frame in the object frame: a rotation about z
+  R << std::cos(yaw), -std::sin(yaw), 0, std::sin(yaw), std::cos(yaw), 0, 0, 0, 1;
+  Isometry tTo = Isometry::Identity();
+  tTo.linear() = R.transpose();
+  return tTo;
 }
 
-Status vehiclePoseHolding(const UvmsModel& model, ConstVectorRef q, const Isometry& wTo, double yaw_deg,
-                          Isometry& wTv) {
-  if (q.size() != model.nq()) return Status::SizeMismatch;
-  if (!q.allFinite() || !wTo.matrix().allFinite() || !std::isfinite(yaw_deg)) return Status::NonFiniteInput;
-  UvmsState s(model);
-  s.q = q;
+UvmsState graspStartState(const UvmsModel& m, const Isometry& wTo, const Isometry& toolToObject) {
+  if (m.numArms() < 1) throw std::invalid_argument("grasp start: the model has no arm");
+  UvmsState s(m);
+  s.q = m.q0();
   s.wTv = Isometry::Identity();
-  UvmsData d(model);
-  const Status st = updateKinematics(model, s, d);
-  if (!ok(st)) return st;
-  if (d.arm.empty()) return Status::InvalidArgument;
+  UvmsData d(m);
+  if (!ok(updateKinematics(m, s, d)))
+    throw std::invalid_argument("grasp start: cannot evaluate the kinematics at the nominal posture");
   const Isometry vTt = d.arm[0].wTt;  // with wTv = I
-  const Isometry wTt = wTo * toolToObjectForGraspYaw(yaw_deg).inverse();
-  wTv = wTt * vTt.inverse();
-  wTv.linear() = orthonormalize(wTv.linear());
-  return Status::Ok;
+  s.wTv = wTo * toolToObject.inverse() * vTt.inverse();
+  s.wTv.linear() = orthonormalize(s.wTv.linear());
+  return s;
 }
 
 }  // namespace uvms::coop

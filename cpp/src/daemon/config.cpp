@@ -483,7 +483,7 @@ coop::AgentConfig agentConfig(const DaemonConfig& c) {
   a.vehicle_velocity_max = k.vehicle_velocity_max;
   a.has_goal = k.has_goal;
   a.goal = k.goal;
-  a.tool_to_object = coop::toolToObjectForGraspYaw(k.grasp_yaw_deg);
+  a.tool_to_object = coop::graspRotation(k.grasp_yaw_deg * 3.14159265358979323846 / 180.0);
   a.period = c.period();
   a.agreement_delay = k.agreement_delay;
   a.exchange_timeout = k.exchange_timeout_s;

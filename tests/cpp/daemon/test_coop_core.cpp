@@ -40,8 +40,7 @@ struct Vehicle {
         layer(agent, link),
         hw(agent.model().nq(), alloc.size(), kDt) {
     const UvmsModel& m = agent.model();
-    pose = Isometry::Identity();
-    EXPECT_EQ(coop::vehiclePoseHolding(m, m.q0(), Isometry::Identity(), yaw_deg, pose), Status::Ok);
+    pose = coop::graspStartState(m, Isometry::Identity(), agent.config().tool_to_object).wTv;
     hw.setJoints(m.q0().data());
     CoreConfig cfg;
     cfg.period = kDt;
@@ -56,7 +55,7 @@ struct Vehicle {
     c.partners = {partner};
     c.object = "BAR";
     c.policy.kind = policy;
-    c.tool_to_object = coop::toolToObjectForGraspYaw(yaw_deg);
+    c.tool_to_object = coop::graspRotation(yaw_deg * 3.14159265358979323846 / 180.0);
     c.period = kDt;
     c.agreement_delay = 1;
     c.exchange_timeout = 0.3;
