@@ -3,7 +3,7 @@
 # `uvmsd --check-config config/uvmsd_dual.yaml` validates this file, the mission and the vehicle file.
 # Relative paths resolve against this file's directory. Units: s, Hz, rad, m.
 agent_id: 0
-mission: mission_dual.yaml          # control::Controller: model, tasks, hierarchy, actions
+mission: mission_dual_uvmsd.yaml    # mission_dual.yaml with the closed-chain drift correction
 # vehicle: vehicle_dual.yaml        # thrusters + velocity controller; default: the mission's vehicle file
 
 loop:

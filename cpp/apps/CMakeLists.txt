@@ -19,7 +19,7 @@ install(FILES ${_unit_out} DESTINATION lib/systemd/system COMPONENT daemon)
 # (relative paths): the set is installed together, as examples and as the unit's configuration.
 set(_cfg ${PROJECT_SOURCE_DIR}/config)
 set(_uvms_example_configs ${_cfg}/uvmsd_single.yaml ${_cfg}/uvmsd_hil.yaml ${_cfg}/mission_single.yaml
-    ${_cfg}/vehicle_single.yaml ${_cfg}/uvmsd_dual.yaml ${_cfg}/uvmsd_dual_hil.yaml ${_cfg}/mission_dual.yaml
+    ${_cfg}/vehicle_single.yaml ${_cfg}/uvmsd_dual.yaml ${_cfg}/uvmsd_dual_hil.yaml ${_cfg}/mission_dual_uvmsd.yaml
     ${_cfg}/vehicle_dual.yaml ${_cfg}/arm7.urdf)
 install(FILES ${_uvms_example_configs} DESTINATION ${CMAKE_INSTALL_DATADIR}/uvms/examples COMPONENT daemon)
 install(FILES ${_cfg}/mission_single.yaml ${_cfg}/vehicle_single.yaml ${_cfg}/arm7.urdf

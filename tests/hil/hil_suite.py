@@ -85,7 +85,7 @@ def test_dual_mission(r: HilRunner, args) -> str:
     object estimates (the rigid grasp, algorithm.md 6 and 10 check 14) within 1 mm / 1 mrad all the way,
     both from an independent numpy forward kinematics of the simulated truth."""
     expect(len(r.arms) == 2 and len(r.joint_axes) == 14, f"{len(r.joint_axes)} joint drives, not 14")
-    res = r.run_mission(max_seconds=args.dual_mission_time, tol_m=1e-3, tol_rad=1e-3, settle_s=1.0)
+    res = r.run_mission(max_seconds=args.dual_mission_time, tol_m=1e-3, tol_rad=1e-3, settle_s=3.0)
     info = (
         f"reached={res.reached} final_position_error_m={res.final_position_error_m:.5f} "
         f"final_orientation_error_rad={res.final_orientation_error_rad:.5f} "

@@ -62,3 +62,15 @@ def test_joint_drive_list_orders_the_buses_as_the_vehicle_file():
     assert [j["node_id"] for j in joint_drive_list(dual, ["a", "b"])] == ids
     dual["arms"].reverse()  # the configuration may list the arms in any order
     assert [j["node_id"] for j in joint_drive_list(dual, ["a", "b"])] == ids
+
+
+def test_the_daemons_dual_mission_is_mission_dual_with_the_drift_fix():
+    """config/mission_dual_uvmsd.yaml (uvmsd_dual*.yaml) = mission_dual.yaml with k_c = 1/s only."""
+    paper = yaml.safe_load((CONFIG / "mission_dual.yaml").read_text())
+    daemon = yaml.safe_load((CONFIG / "mission_dual_uvmsd.yaml").read_text())
+    assert paper["tasks"][0]["type"] == "rigid_grasp" and paper["tasks"][0]["drift_gain"] == 0.0
+    assert daemon["tasks"][0]["drift_gain"] == 1.0
+    daemon["tasks"][0]["drift_gain"] = 0.0
+    assert daemon == paper
+    for f in ("uvmsd_dual.yaml", "uvmsd_dual_hil.yaml"):
+        assert yaml.safe_load((CONFIG / f).read_text())["mission"] == "mission_dual_uvmsd.yaml"
