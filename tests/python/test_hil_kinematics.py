@@ -36,6 +36,7 @@ def test_every_arm_matches_the_cpp_model(vehicle):
 
 def test_dual_arm_closed_chain_at_the_start():
     a, b = ArmKinematics.all_from_vehicle_yaml(CONFIG / "vehicle_dual.yaml")
+    assert (a.name, b.name) == ("a", "b")
     Ta, Tb = a.start_pose @ a.vehicle_to_tool(a.q0), b.start_pose @ b.vehicle_to_tool(b.q0)
     assert np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) < 1e-9
     assert rotation_angle(Ta[:3, :3].T @ Tb[:3, :3]) < 1e-7

@@ -63,7 +63,8 @@ class ArmKinematics:
     """Serial-chain forward kinematics from the URDF between two links (revolute and fixed joints), with
     the arm mount vTb and the tool offset eTt of the vehicle file: vTt(q) = vTb bTe(q) eTt."""
 
-    def __init__(self, joints, vTb, eTt, q0, start_pose):
+    def __init__(self, joints, vTb, eTt, q0, start_pose, name=""):
+        self.name = name  # the vehicle file's arm name
         self.joints = joints  # list of (origin 4x4, axis or None for fixed)
         self.vTb, self.eTt = vTb, eTt
         self.q0 = np.asarray(q0, dtype=float)
@@ -104,6 +105,7 @@ class ArmKinematics:
             _transform(tool.get("xyz", [0, 0, 0]), tool.get("rpy", [0, 0, 0])),
             arm["q0"],
             start,
+            arm.get("name", ""),
         )
 
     @staticmethod
@@ -217,10 +219,9 @@ class HilRunner:
             DynamicsParameters.from_yaml(self.vehicle_path), position=start[:3, 3], rotation=start[:3, :3]
         )
         self.q0 = np.concatenate([a.q0 for a in self.arms])
-        arm_names = [a["name"] for a in yaml.safe_load(self.vehicle_path.read_text())["arms"]]
 
         can = cfg["can"]
-        self.joint_axes = joint_drive_list(can, arm_names)
+        self.joint_axes = joint_drive_list(can, [a.name for a in self.arms])
         self.thruster_nodes = list(can["thrusters"].get("node_ids", []))
         self.thruster_velocity_scale = float(can["thrusters"].get("velocity_counts_per_rad_s", 1.0))
 
