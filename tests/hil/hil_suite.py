@@ -107,8 +107,10 @@ def test_dual_mission(r: HilRunner, args) -> str:
     s = r.state
     expect(s is not None and s.n_arms == 2 and list(s.arm_dof) == [7, 7], "vehicle_state_t not for two arms")
     expect(s.n_tool_estimates == 2, f"n_tool_estimates={s.n_tool_estimates}")
-    gap = float(np.linalg.norm(np.asarray(s.tool_pose.position) - r.tool_pose()[:3, 3]))
-    expect(gap <= 1e-3, f"daemon's object position {gap:.2e} m from the simulated truth")
+    truth = [r.tool_pose()] + r.tool_poses()
+    daemon = [s.tool_pose] + list(s.tool_pose_per_arm)
+    gap = max(float(np.linalg.norm(np.asarray(d.position) - T[:3, 3])) for d, T in zip(daemon, truth))
+    expect(gap <= 1e-3, f"daemon's object position (mean or per arm) {gap:.2e} m from the simulated truth")
     return info + f" daemon_vs_truth_m={gap:.1e} daemon_residual={s.constraint_residual:.1e}"
 
 
