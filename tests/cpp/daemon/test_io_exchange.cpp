@@ -118,7 +118,7 @@ TEST_F(IoExchange, SetActionIsResolvedToAnActionOfTheMission) {
   lcm->handleRaw(cfg.lcm.channels.supervisor, b.data(), b.size());
   SupervisorSample s;
   ASSERT_TRUE(io->supervisor.pop(s));
-  EXPECT_EQ(s.command, uvms_msgs::supervisor_command_t::SET_ACTION);
+  EXPECT_EQ(int(s.command), int(uvms_msgs::supervisor_command_t::SET_ACTION));
   EXPECT_EQ(s.action, 0);
   m.action = "NO_SUCH_PHASE";
   b.resize(std::size_t(m.getEncodedSize()));
