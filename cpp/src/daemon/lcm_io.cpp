@@ -142,7 +142,21 @@ void LcmIo::reject(const std::string& channel, const char* why) {
   lcm_->publish(cfg_.lcm.channels.faults, &f);
 }
 
-void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) {
+void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) noexcept {
+  try {
+    dispatch(channel, data, size);
+  } catch (const std::exception&) {
+    try {
+      reject(channel, "malformed (decoding failed)");
+    } catch (...) {
+      counters_.rejected.fetch_add(1);
+    }
+  } catch (...) {
+    counters_.rejected.fetch_add(1);
+  }
+}
+
+void LcmIo::dispatch(const std::string& channel, const void* data, std::size_t size) {
   counters_.received.fetch_add(1);
   const LcmChannels& ch = cfg_.lcm.channels;
   const int len = size > std::size_t(1 << 30) ? -1 : int(size);

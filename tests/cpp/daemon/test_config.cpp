@@ -170,7 +170,7 @@ TEST(DaemonConfig, ErrorsNameKeyAndProblem) {
   expectError("rate_hz: 100", "rate_hz: fast", "loop.rate_hz", "must be a number");
   expectError("rate_hz: 100", "rate_hz: 100\n  rate: 5", "loop.rate", "unknown key");
   expectError("agent_id: 0", "agent_id: 0\nfoo: 1", "foo", "unknown key");
-  expectError("mode: monotonic", "mode: sundial", "clock.mode", "must be 'monotonic' or 'lockstep'");
+  expectError("mode: monotonic", "mode: sundial", "clock.mode", "must be 'monotonic', 'utc' or 'lockstep'");
   expectError("priority: 80", "priority: 120", "loop.realtime.priority", "must be in [1, 99]");
   expectError("sched_fifo: true", "sched_fifo: maybe", "loop.realtime.sched_fifo", "true or false");
   expectError("mission: mission_single.yaml", "mission: nowhere.yaml", "mission", "cannot open");

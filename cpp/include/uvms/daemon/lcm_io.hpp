@@ -60,8 +60,10 @@ class LcmIo {
   // Wake the I/O thread (control thread, after pushing to the queues). Async-signal and RT safe.
   void notify() noexcept;
 
-  // Handle one raw incoming message (the LCM callback; public so tests can feed bytes directly).
-  void handleRaw(const std::string& channel, const void* data, std::size_t size);
+  // Handle one raw incoming message (the LCM callback; public so tests can feed bytes directly). Never
+  // throws: a message whose decoding throws (the generated decoders throw on hostile array or string
+  // lengths) is counted and rejected as malformed.
+  void handleRaw(const std::string& channel, const void* data, std::size_t size) noexcept;
   // Publish what the control thread queued (called by the I/O thread; public for tests).
   void flushOutgoing();
 
@@ -74,6 +76,7 @@ class LcmIo {
  private:
   void run();
   void reject(const std::string& channel, const char* why);
+  void dispatch(const std::string& channel, const void* data, std::size_t size);
   void publishCycle(const CycleSample& s);
   void publishStatus(const CycleSample& s);
   void publishFault(const FaultEvent& e);
