@@ -275,7 +275,20 @@ void bindCoop(py::module_& m) {
       .def_property_readonly("goal_tolerance_rad",
                              [](const CoopScenario& s) { return s.config().goal_tolerance_rad; })
       .def_property_readonly("metrics", &metricsDict)
-      .def("records", &recordsDict, py::arg("index"), "Per-cycle records of agent `index` (0-based)");
+      .def("records", &recordsDict, py::arg("index"), "Per-cycle records of agent `index` (0-based)")
+      .def(
+          "state",
+          [](const CoopScenario& s, int i) {
+            if (i < 0 || i >= s.numAgents()) throw py::index_error("agent index out of range");
+            const UvmsState& st = s.state(i);
+            py::dict d;
+            d["q"] = Vector(st.q);
+            d["wTv"] = Eigen::Matrix4d(st.wTv.matrix());
+            return d;
+          },
+          py::arg("index"),
+          "State {q, wTv} of agent `index` (0-based); before the first step its start: the arm at q0 holding "
+          "the object at object_start with the agent's grasp (the HIL fleet starts its vehicles there)");
 }
 
 }  // namespace uvms::python

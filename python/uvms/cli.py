@@ -3,6 +3,8 @@
     uvmsctl sim single --out DIR [--goal X Y Z ROLL PITCH YAW] [--dt S] [--duration S] [--config FILE]
     uvmsctl sim dual   --out DIR [same options]
     uvmsctl sim coop   ...                      (cooperative transport, provided by uvms.coop_cli)
+    uvmsctl hil coop --agents N --out DIR [--goal ...] [--duration S] [--kill-agent ID --kill-at S]
+                     [--backend udpmc|socketcan]  N uvmsd in lockstep with N simulated vehicles (uvms.hil)
     uvmsctl plot LOG --out DIR [--agent ID]     redraw the plots of any uvms LCM log
     uvmsctl summary LOG [--agent ID]            print the summary computed from a log
 
@@ -280,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
         coop_cli = None
     if coop_cli is not None:
         coop_cli.add_parser(sim_sub)
+    from .hil import cli as hil_cli
+
+    hil_cli.add_parser(sub)
 
     p = sub.add_parser("plot", help="redraw the plots of a uvms LCM log")
     p.add_argument("log", type=Path, help="LCM log (log.lcm)")

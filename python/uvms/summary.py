@@ -150,7 +150,12 @@ def rotation_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
 
 def tilt(records: Records) -> np.ndarray:
     """Vehicle tilt angle(z_w, z_v) per cycle [rad]."""
-    R = quat_to_rot(records.vehicle_quaternion)
+    return tilt_angles(records.vehicle_quaternion)
+
+
+def tilt_angles(vehicle_quaternion: np.ndarray) -> np.ndarray:
+    """Tilt angle(z_w, z_v) [rad] of vehicle orientations (N, 4) in w, x, y, z order."""
+    R = quat_to_rot(vehicle_quaternion)
     zv = R[:, :, 2]
     cross = np.linalg.norm(np.cross(np.array([0.0, 0.0, 1.0]), zv), axis=1)
     return np.arctan2(cross, zv[:, 2])

@@ -300,9 +300,80 @@ def test_realtime_loop(r: HilRunner, args) -> str:
             drv.kill()
 
 
-NO_DAEMON = {"realtime_loop"}  # tests that start their own processes
+def test_fleet(r: HilRunner, args) -> str:
+    """Two vehicles, two independent single-vehicle daemons (config/uvmsd_hil.yaml, each its own agent
+    id, CAN bus and goal: its grasp frame of the object at the goal), one lockstep clock. Both start
+    where their arm at q0 holds the object at coop_2.yaml's object_start with their grasp. Agent 2's
+    daemon is killed mid-transport: its drives keep their last targets (no master), the clock goes on
+    without its acks, and agent 1 reaches its goal regardless."""
+    from uvms.hil.fleet import HilFleet, fleet_scenario
+
+    # A short transport (0.3 m, 5 deg) keeps the suite fast; the shipped goal is `uvmsctl hil coop`'s.
+    scen = fleet_scenario(2)
+    goal = scen.object_start.copy()
+    goal[:3, 3] += [0.3, 0.2, 0.1]
+    c, s_ = np.cos(np.radians(5.0)), np.sin(np.radians(5.0))
+    goal[:3, :3] = goal[:3, :3] @ np.array([[1, 0, 0], [0, c, -s_], [0, s_, c]])
+    out = Path(args.out) / "fleet" if args.out else Path("/tmp/uvms_hil_fleet")
+    f = HilFleet(scen, out, backend=args.backend, uvmsd=args.uvmsd, goal=goal)
+    v1, v2 = f.vehicle(1), f.vehicle(2)
+    expect(v1.can_url != v2.can_url, f"one bus for both vehicles: {v1.can_url}")
+    try:
+        f.start()
+        # Start poses from the C++ scenario: both grasps at the object start (our own kinematics).
+        for v, a in zip(f.vehicles, scen.agents):
+            err = np.linalg.norm(v.tool_pose()[:3, 3] - scen.object_start[:3, 3])
+            expect(err < 1e-9, f"agent {a.agent_id}'s tool starts {err:.3g} m from the object")
+        both_run = False
+        for _ in range(int(round(10.0 / f.dt))):
+            f.step()
+            if v1.mode == "RUN" and v2.mode == "RUN":
+                both_run = True
+                break
+        expect(both_run, f"daemons not in RUN within 10 s (modes {v1.mode}, {v2.mode})")
+        f.run(3.0, tol_m=0.0, tol_rad=0.0)  # mid-transport
+        moving = np.linalg.norm(v2.drives.joint_targets())
+        expect(moving > 0, "agent 2's arm not commanded before the kill")
+        f.kill(2)
+        t_kill = f.t
+        targets = list(v2.drives.joint_targets())
+        reached = f.run(args.mission_time, tol_m=0.01, tol_rad=0.01)
+        summ = f.summary()
+        expect(list(v2.drives.joint_targets()) == targets, "agent 2's drives got new targets after the kill")
+        expect(all(d.following for d in v2.drives.joints), "agent 2's drives left operation without a master")
+        expect(reached, f"agent 1 not within 1 cm / 0.01 rad (own estimate): {summ['agents']['1']}")
+        a1 = summ["agents"]["1"]
+        expect(
+            a1["simulated_position_error_m"] <= 0.02 and a1["simulated_orientation_error_rad"] <= 0.02,
+            f"agent 1's simulated object error {a1['simulated_position_error_m']:.4f} m",
+        )
+        expect(v1.mode == "RUN" and v1.status.deadline_misses == 0, f"agent 1: {v1.mode}")
+        expect(not faults_with(v1, fault_report_t.HEARTBEAT_LOST), "agent 1 lost a heartbeat")
+        # Every cycle of agent 1 published and acked: telemetry every cycle on its own channels.
+        expect(
+            a1["cycles_reported"] == f.clock.seq + 1, f"{a1['cycles_reported']} states, {f.clock.seq} ticks"
+        )
+        for k, a in summ["agents"].items():
+            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
+        (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+    finally:
+        rc = f.stop()
+    expect(rc[1] == 0, f"agent 1's uvmsd exit status {rc[1]}")
+    expect(f.log_path.stat().st_size > 0, "empty LCM log")
+    return (
+        f"t_kill={t_kill:.2f} time_to_1cm_s={a1['time_to_1cm_s']} "
+        f"final_error_m={a1['final_position_error_m']:.4f} sim_s={summ['sim_time_s']:.1f} "
+        f"steps={summ['steps']} realised_twist_mismatch={summ['max_realised_twist_mismatch']:.3g} "
+        f"cycle_allocations=" + ",".join(str(a["cycle_allocations"]) for a in summ["agents"].values())
+    )
+
+
+NO_DAEMON = {"realtime_loop", "fleet"}  # tests that start their own processes
 # Wall-clock behaviour is measured on the host kernel only: inside user-mode Linux the timer is emulated.
 HOST_KERNEL_ONLY = {"realtime_loop"}
+# The fleet runs on the userspace bus only: it adds two daemons' worth of cycles, and UML's emulated
+# timer makes that minutes (the fleet code itself takes socketcan:vcan<i>, uvmsctl hil coop --backend).
+UDPMC_ONLY = {"fleet"}
 
 TESTS = {
     "mission": test_mission,
@@ -315,6 +386,7 @@ TESTS = {
     "bus_errors": test_bus_errors,
     "frame_overruns": test_frame_overruns,
     "realtime_loop": test_realtime_loop,
+    "fleet": test_fleet,
 }
 
 
@@ -328,7 +400,7 @@ def main() -> int:
     args = ap.parse_args()
     names = [n for n in TESTS if not args.only or n in args.only.split(",")]
     if args.backend == "socketcan":
-        names = [n for n in names if n not in HOST_KERNEL_ONLY]
+        names = [n for n in names if n not in HOST_KERNEL_ONLY and n not in UDPMC_ONLY]
     passed = failed = 0
     for name in names:
         out = Path(args.out) / name if args.out else None

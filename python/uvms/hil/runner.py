@@ -1,5 +1,7 @@
 """Hardware-in-the-loop runner: uvmsd against simulated hardware, in lockstep.
 
+HilVehicle is one vehicle (its uvmsd, drives, dynamics); Lockstep is the simulated time of one or more
+vehicles; HilRunner is one vehicle on its own clock (the fleet of several is uvms.hil.fleet).
 The runner owns simulated time. Each control period it
   1. publishes the navigation solution of the simulated vehicle (navigation_t) and, at 10 Hz, the
      supervisor command (supervisor_command_t, also the supervisor heartbeat);
@@ -38,7 +40,7 @@ from uvms_msgs import (
 )
 
 from . import drives as _drives
-from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3, rpy_to_rot
+from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3, rot_to_quat, rpy_to_rot
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
@@ -134,7 +136,15 @@ class RunResult:
     modes: list = field(default_factory=list)
 
 
-class HilRunner:
+class HilVehicle:
+    """One simulated vehicle behind one uvmsd: the daemon process, its CANopen drives on its own CAN bus,
+    its rigid-body dynamics, the navigation and supervisor messages addressed to it, and what the daemon
+    publishes about itself (status, state, faults: only messages carrying its agent id are kept).
+
+    The simulated time is advanced by a :class:`Lockstep` clock, which may drive several vehicles.
+    start: 4x4 start pose wTv (default: the vehicle file's ``start``); q0: arm start posture (default:
+    the vehicle file's ``q0``)."""
+
     def __init__(
         self,
         backend: str = "udpmc",
@@ -143,6 +153,8 @@ class HilRunner:
         can_url: str | None = None,
         lcm_url: str = DEFAULT_LCM,
         log_dir: str | os.PathLike | None = None,
+        start: np.ndarray | None = None,
+        q0=None,
     ):
         if backend not in ("udpmc", "socketcan"):
             raise ValueError(f"backend must be udpmc or socketcan, not {backend!r}")
@@ -181,11 +193,11 @@ class HilRunner:
         # Forward kinematics of our own (URDF + vehicle file, numpy): an independent check of the
         # object pose the daemon computes with KDL.
         self.arm = ArmKinematics.from_vehicle_yaml(self.vehicle_path)
-        start = self.arm.start_pose
+        start = self.arm.start_pose if start is None else np.asarray(start, dtype=float)
         self.vehicle = VehicleDynamics(
             DynamicsParameters.from_yaml(self.vehicle_path), position=start[:3, 3], rotation=start[:3, :3]
         )
-        self.q0 = self.arm.q0.copy()
+        self.q0 = self.arm.q0.copy() if q0 is None else np.asarray(q0, dtype=float).copy()
 
         can = cfg["can"]
         self.joint_axes = can["arm"]["joints"]
@@ -194,7 +206,6 @@ class HilRunner:
 
         # observation
         self.t = 0.0
-        self.seq = 0
         self.status: daemon_status_t | None = None
         self.state: vehicle_state_t | None = None
         self.faults: list[fault_report_t] = []
@@ -205,18 +216,22 @@ class HilRunner:
         self.goal_override: np.ndarray | None = None  # 4x4, sent with RUN when set
         self._last_supervisor_t = -1e9
         self.proc: subprocess.Popen | None = None
+        self.killed = False  # the daemon was killed on purpose (kill()): the clock no longer waits for it
         self.drives = None
         self.lc: lcm.LCM | None = None
         self._nav_seq = 0
         self._sup_seq = 0
 
-    # ---- life cycle ----
-    def start(self, timeout_s: float = 20.0) -> None:
-        self.lc = lcm.LCM(self.lcm_url)
-        self.lc.subscribe(self.ch["clock_ack"], self._on_ack)
-        self.lc.subscribe(self.ch["status"], self._on_status)
-        self.lc.subscribe(self.ch["state"], self._on_state)
-        self.lc.subscribe(self.ch["faults"], self._on_fault)
+    # ---- life cycle (called by Lockstep) ----
+    def attach(self, lc: lcm.LCM) -> None:
+        """Listen to this vehicle's daemon on `lc` (the clock owner's LCM instance)."""
+        self.lc = lc
+        lc.subscribe(self.ch["status"], self._on_status)
+        lc.subscribe(self.ch["state"], self._on_state)
+        lc.subscribe(self.ch["faults"], self._on_fault)
+
+    def launch(self) -> None:
+        """Create the simulated drives on this vehicle's bus and start its uvmsd in lockstep mode."""
         self.drives = _drives.create_hil_drives(
             self.can_url,
             joints=[
@@ -246,14 +261,22 @@ class HilRunner:
         ]
         err = open(self.log_dir / "uvmsd.stderr", "w") if self.log_dir else subprocess.DEVNULL
         self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err)
-        deadline = time.monotonic() + timeout_s
-        while self.status is None:  # the daemon's first cycle (t = 0) publishes a status
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"uvmsd exited with {self.proc.returncode} before its first status")
-            if time.monotonic() > deadline:
-                raise TimeoutError("no status from uvmsd")
-            self.lc.handle_timeout(50)
-        self.drives.process(self.t)
+
+    @property
+    def running(self) -> bool:
+        """The daemon is meant to be running (started and not killed on purpose)."""
+        return self.proc is not None and not self.killed
+
+    def check_alive(self, when: str) -> None:
+        if self.proc.poll() is not None:
+            raise RuntimeError(f"uvmsd (agent {self.agent_id}) exited with {self.proc.returncode} {when}")
+
+    def kill(self) -> None:
+        """SIGKILL the daemon (a crash: no clean shutdown, its drives lose their master)."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.killed = True
 
     def stop(self) -> int | None:
         rc = None
@@ -270,29 +293,33 @@ class HilRunner:
                 rc = self.proc.returncode
         if self.drives is not None:
             self.drives.close()
+            self.drives = None
         self.proc = None
         return rc
 
-    def __enter__(self):
-        self.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop()
-
     # ---- LCM handlers ----
-    def _on_ack(self, channel, data):
-        m = lockstep_t.decode(data)
-        self.acked = max(self.acked, m.seq)
+    def on_ack(self, m: lockstep_t) -> None:
+        if m.agent_id == self.agent_id:
+            self.acked = max(self.acked, m.seq)
 
     def _on_status(self, channel, data):
-        self.status = daemon_status_t.decode(data)
+        m = daemon_status_t.decode(data)
+        if m.agent_id == self.agent_id:
+            self.status = m
 
     def _on_state(self, channel, data):
-        self.state = vehicle_state_t.decode(data)
+        m = vehicle_state_t.decode(data)
+        if m.agent_id == self.agent_id:
+            self.state = m
+            self.on_state(m)
+
+    def on_state(self, m: vehicle_state_t) -> None:
+        """Hook for recorders (every vehicle_state_t of this agent)."""
 
     def _on_fault(self, channel, data):
-        self.faults.append(fault_report_t.decode(data))
+        m = fault_report_t.decode(data)
+        if m.agent_id == self.agent_id:
+            self.faults.append(m)
 
     # ---- one period ----
     def publish_navigation(self) -> None:
@@ -312,54 +339,28 @@ class HilRunner:
             supervisor_command_t.RUN,
             supervisor_command_t.SET_GOAL,
         ):
-            from .vehicle import rot_to_quat
-
             m.has_goal = True
             m.goal.position = [float(x) for x in self.goal_override[:3, 3]]
             m.goal.orientation = [float(x) for x in rot_to_quat(self.goal_override[:3, :3])]
         self._sup_seq += 1
         self.lc.publish(self.ch["supervisor"], m.encode())
 
-    def step(self, ack_timeout_s: float = 10.0) -> None:
+    def publish_inputs(self) -> None:
+        """What the vehicle's daemon receives before the tick of the next period: navigation every period,
+        the supervisor command (also its heartbeat) at 10 Hz."""
         if self.nav_enabled:
             self.publish_navigation()
         if self.supervisor_enabled and self.t - self._last_supervisor_t >= 0.1 - 1e-9:
             self.publish_supervisor()
             self._last_supervisor_t = self.t
-        self.seq += 1
-        t_next = self.t + self.dt
-        tick = lockstep_t()
-        tick.seq = self.seq
-        tick.agent_id = self.agent_id
-        tick.t = t_next
-        tick.utime = int(round(t_next * 1e6))
-        self.lc.publish(self.ch["clock"], tick.encode())
-        deadline = time.monotonic() + ack_timeout_s
-        while self.acked < self.seq:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"uvmsd exited with {self.proc.returncode} at t={t_next:.3f}")
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"no lockstep ack for t={t_next:.3f}")
-            self.lc.handle_timeout(20)
-        while self.lc.handle_timeout(0) > 0:  # status, state, faults of this cycle
-            pass
-        self.t = t_next
+
+    def advance(self, t: float, dt: float) -> None:
+        """After the daemon's cycle for t: the drives answer its frames, then motors and vehicle move to
+        t + dt."""
+        self.t = t
         self.drives.process(self.t)  # answer this cycle's SYNC/RPDOs/SDOs (TPDOs sample the state at t)
-        self.drives.advance(self.dt)  # motor dynamics to t + dt
-        self.vehicle.step(self.dt, self.vehicle.thruster_wrench(self.drives.thruster_speeds()))
-
-    def run_for(self, seconds: float) -> None:
-        n = int(round(seconds / self.dt))
-        for _ in range(n):
-            self.step()
-
-    def run_until(self, predicate, max_seconds: float) -> bool:
-        n = int(round(max_seconds / self.dt))
-        for _ in range(n):
-            self.step()
-            if predicate():
-                return True
-        return False
+        self.drives.advance(dt)  # motor dynamics to t + dt
+        self.vehicle.step(dt, self.vehicle.thruster_wrench(self.drives.thruster_speeds()))
 
     # ---- observation ----
     @property
@@ -376,11 +377,160 @@ class HilRunner:
         wTv[:3, 3] = self.vehicle.p
         return wTv @ self.arm.vehicle_to_tool(self.joint_positions())
 
+    def tool_twist(self, h: float = 1e-6) -> np.ndarray:
+        """Realised object twist [linear; angular] on <w> at the tool origin, from the simulated truth
+        (vehicle pose and body twist, drive positions and speeds): central difference of the forward
+        kinematics along the current velocities (h in seconds)."""
+        q = self.joint_positions()
+        qd = np.asarray(self.drives.joint_velocities(), dtype=float)
+        nu = self.vehicle.nu
+        poses = []
+        for s in (-h, h):
+            wTv = np.eye(4)
+            wTv[:3, :3] = self.vehicle.R @ exp_so3(nu[3:] * s)
+            wTv[:3, 3] = self.vehicle.p + self.vehicle.R @ nu[:3] * s
+            poses.append(wTv @ self.arm.vehicle_to_tool(q + qd * s))
+        (T0, T1) = poses
+        W = T1[:3, :3] @ T0[:3, :3].T
+        w = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+        return np.concatenate([(T1[:3, 3] - T0[:3, 3]) / (2 * h), w / (2 * h)])
+
     def goal_errors(self) -> tuple[float, float]:
         T = self.tool_pose()
         gp = self.goal_override[:3, 3] if self.goal_override is not None else self.goal_position
         gR = self.goal_override[:3, :3] if self.goal_override is not None else self.goal_rotation
         return float(np.linalg.norm(gp - T[:3, 3])), rotation_angle(gR @ T[:3, :3].T)
+
+
+class Lockstep:
+    """Simulated time for one or more vehicles (one LCM udpm URL for all their daemons). Each period:
+    every vehicle publishes its inputs, then one lockstep_t tick goes out on the common clock channel and
+    the clock waits for the acknowledgement of every running daemon (lockstep_t on the ack channel,
+    carrying the daemon's agent id), then every vehicle's drives and dynamics advance. Deterministic:
+    a fixed interleaving, no dependence on the machine's speed (the ack timeout is a generous bound)."""
+
+    def __init__(self, vehicles: list[HilVehicle], lcm_url: str = DEFAULT_LCM):
+        if not vehicles:
+            raise ValueError("Lockstep needs at least one vehicle")
+        self.vehicles = list(vehicles)
+        first = self.vehicles[0]
+        for v in self.vehicles[1:]:
+            if v.dt != first.dt:
+                raise ValueError(
+                    f"{v.config_path}: loop.rate_hz {v.rate_hz} differs from {first.config_path}'s "
+                    f"{first.rate_hz}: one lockstep clock needs one period"
+                )
+            for key in ("clock", "clock_ack"):
+                if v.ch[key] != first.ch[key]:
+                    raise ValueError(
+                        f"{v.config_path}: lcm.channels.{key} '{v.ch[key]}' differs from "
+                        f"{first.config_path}'s '{first.ch[key]}': one lockstep clock needs one channel"
+                    )
+        ids = [v.agent_id for v in self.vehicles]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"agent ids {ids} are not distinct")
+        self.dt = first.dt
+        self.ch = {"clock": first.ch["clock"], "clock_ack": first.ch["clock_ack"]}
+        self.lcm_url = lcm_url
+        self.t = 0.0
+        self.seq = 0
+        self.lc: lcm.LCM | None = None
+
+    def _on_ack(self, channel, data):
+        m = lockstep_t.decode(data)
+        for v in self.vehicles:
+            v.on_ack(m)
+
+    def start(self, timeout_s: float = 20.0, on_message=None) -> None:
+        """Start every daemon and wait for the status of its first cycle (t = 0). on_message(channel,
+        data), if given, sees every LCM message of the run (the fleet's log)."""
+        self.lc = lcm.LCM(self.lcm_url)
+        if on_message is not None:
+            self.lc.subscribe(".*", on_message)
+        self.lc.subscribe(self.ch["clock_ack"], self._on_ack)
+        for v in self.vehicles:
+            v.attach(self.lc)
+        for v in self.vehicles:
+            v.launch()
+        deadline = time.monotonic() + timeout_s
+        while any(v.status is None for v in self.vehicles):
+            for v in self.vehicles:
+                v.check_alive("before its first status")
+            if time.monotonic() > deadline:
+                silent = [v.agent_id for v in self.vehicles if v.status is None]
+                raise TimeoutError(f"no status from uvmsd (agents {silent})")
+            self.lc.handle_timeout(50)
+        for v in self.vehicles:
+            v.drives.process(self.t)
+
+    def step(self, ack_timeout_s: float = 10.0) -> None:
+        for v in self.vehicles:
+            v.publish_inputs()
+        self.seq += 1
+        t_next = self.t + self.dt
+        tick = lockstep_t()
+        tick.seq = self.seq
+        # One vehicle: its id; several: -1 ("every agent"), each daemon acks with its own.
+        tick.agent_id = self.vehicles[0].agent_id if len(self.vehicles) == 1 else -1
+        tick.t = t_next
+        tick.utime = int(round(t_next * 1e6))
+        self.lc.publish(self.ch["clock"], tick.encode())
+        waiting = [v for v in self.vehicles if v.running]
+        deadline = time.monotonic() + ack_timeout_s
+        while any(v.acked < self.seq for v in waiting):
+            for v in waiting:
+                v.check_alive(f"at t={t_next:.3f}")
+            if time.monotonic() > deadline:
+                late = [v.agent_id for v in waiting if v.acked < self.seq]
+                raise TimeoutError(f"no lockstep ack for t={t_next:.3f} (agents {late})")
+            self.lc.handle_timeout(20)
+        while self.lc.handle_timeout(0) > 0:  # status, state, faults of this cycle
+            pass
+        self.t = t_next
+        for v in self.vehicles:
+            v.advance(self.t, self.dt)
+
+    def stop(self) -> dict[int, int | None]:
+        """Stop every daemon; exit status per agent id."""
+        return {v.agent_id: v.stop() for v in self.vehicles}
+
+
+class HilRunner(HilVehicle):
+    """One vehicle on its own lockstep clock: the single-vehicle HIL (tests/hil/hil_suite.py)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.clock = Lockstep([self], self.lcm_url)
+
+    @property
+    def seq(self) -> int:
+        return self.clock.seq
+
+    def start(self, timeout_s: float = 20.0) -> None:
+        self.clock.start(timeout_s)
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def step(self, ack_timeout_s: float = 10.0) -> None:
+        self.clock.step(ack_timeout_s)
+
+    def run_for(self, seconds: float) -> None:
+        n = int(round(seconds / self.dt))
+        for _ in range(n):
+            self.step()
+
+    def run_until(self, predicate, max_seconds: float) -> bool:
+        n = int(round(max_seconds / self.dt))
+        for _ in range(n):
+            self.step()
+            if predicate():
+                return True
+        return False
 
     def run_mission(
         self, max_seconds: float = 240.0, tol_m: float = 0.02, tol_rad: float = 0.02, settle_s: float = 2.0

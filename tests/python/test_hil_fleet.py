@@ -1,0 +1,122 @@
+"""`uvmsctl hil coop`: N uvmsd against N simulated vehicles on one lockstep clock (uvms.hil.fleet).
+
+Started here, in the machine's default network namespace, the command must put itself into a private
+one (LCM udpm and the userspace CAN buses never reach the host network). The longer fleet run with its
+checks is the HIL suite's `fleet` test (tests/hil/hil_suite.py)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("UVMS_BUILD_DIR", ROOT / "build" / "skbuild"))
+UVMSD = BUILD / "cpp" / "apps" / "uvmsd"
+
+
+def uvmsctl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = f"{BUILD / 'msgs' / 'python'}:{ROOT / 'python'}:{env.get('PYTHONPATH', '')}"
+    env.pop("UVMS_HIL_NETNS", None)
+    return subprocess.run(
+        [sys.executable, "-m", "uvms.cli", "hil", "coop", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=ROOT,
+    )
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--agents", "1"], "--agents must be >= 2"),
+        (["--kill-agent", "2"], "--kill-agent and --kill-at go together"),
+        (["--kill-at", "2"], "--kill-agent and --kill-at go together"),
+    ],
+)
+def test_usage_errors(tmp_path, args, message):
+    p = uvmsctl("--out", str(tmp_path), *args)
+    assert p.returncode == 2, p.stderr
+    assert message in p.stderr
+
+
+def test_unknown_kill_agent(tmp_path):
+    p = uvmsctl("--out", str(tmp_path), "--kill-agent", "7", "--kill-at", "1", "--uvmsd", str(UVMSD))
+    assert p.returncode == 2, p.stderr
+    assert "--kill-agent 7: agents are [1, 2]" in p.stderr
+
+
+def test_start_states_from_the_scenario():
+    """Every vehicle starts where its arm at q0 holds the object at object_start with its grasp: the C++
+    scenario's start state, checked through the HIL's own numpy kinematics."""
+    sys.path.insert(0, str(BUILD / "msgs" / "python"))
+    from uvms.hil.fleet import fleet_scenario, grasp_frame
+    from uvms.hil.runner import CONFIG, ArmKinematics
+
+    scen = fleet_scenario(2)
+    assert [a.agent_id for a in scen.agents] == [1, 2]
+    assert [a.grasp_yaw_deg for a in scen.agents] == [0.0, 180.0]
+    arm = ArmKinematics.from_vehicle_yaml(CONFIG / "vehicle_single.yaml")
+    for a in scen.agents:
+        np.testing.assert_allclose(a.q0, arm.q0)
+        wTt = a.wTv @ arm.vehicle_to_tool(a.q0)
+        np.testing.assert_allclose(wTt, grasp_frame(scen.object_start, a.grasp_yaw_deg), atol=1e-9)
+    # Vehicle b faces vehicle a across the object.
+    ya, yb = (a.wTv[:3, 0] for a in scen.agents)
+    assert ya @ yb == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_two_daemons_one_clock_kill(tmp_path):
+    assert UVMSD.exists(), f"uvmsd not built at {UVMSD}"
+    out = tmp_path / "run"
+    p = uvmsctl(
+        "--out",
+        str(out),
+        "--duration",
+        "4",
+        "--goal",
+        "0.3",
+        "0.2",
+        "0.1",
+        "5",
+        "0",
+        "0",
+        "--kill-agent",
+        "2",
+        "--kill-at",
+        "3",
+        "--config",
+        str(ROOT / "config" / "uvmsd_hil.yaml"),
+        "--quiet",
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mode"] == "independent" and s["backend"] == "udpmc"
+    assert set(s["agents"]) == {"1", "2"}
+    a1, a2 = s["agents"]["1"], s["agents"]["2"]
+    assert a1["can_bus"] != a2["can_bus"]
+    assert a2["killed_at_s"] == pytest.approx(3.0) and a1["killed_at_s"] is None
+    assert a1["cycle_allocations"] == 0 and a2["cycle_allocations"] == 0
+    assert s["steps"] == 200 and s["sim_time_s"] == pytest.approx(4.0)
+    # Agent 1 published every cycle (t = 0 and one per tick), agent 2 until its kill.
+    assert a1["cycles_reported"] == 201
+    assert 140 <= a2["cycles_reported"] <= 152
+    assert s["daemon_exit_status"]["1"] == 0 and s["daemon_exit_status"]["2"] == -9
+    for k in ("final_position_error_m", "time_to_1cm_s", "min_joint_margin_rad", "max_tilt_rad"):
+        assert k in a1
+    assert s["max_commanded_twist_mismatch"] >= 0 and s["max_realised_twist_mismatch"] > 0
+    # The LCM log holds every daemon's and the simulator's messages of the run.
+    import lcm
+
+    channels = {ev.channel for ev in lcm.EventLog(str(out / "log.lcm"), "r")}
+    for ch in ("UVMS_STATE_1", "UVMS_STATE_2", "UVMS_NAV_1", "UVMS_NAV_2", "UVMS_CLOCK", "UVMS_CLOCK_ACK"):
+        assert ch in channels, sorted(channels)
+    for agent in (1, 2):
+        cfg = (out / f"agent{agent}" / "uvmsd.yaml").read_text()
+        assert f"agent_id: {agent}" in cfg
