@@ -371,8 +371,9 @@ def test_fleet(r: HilRunner, args) -> str:
 NO_DAEMON = {"realtime_loop", "fleet"}  # tests that start their own processes
 # Wall-clock behaviour is measured on the host kernel only: inside user-mode Linux the timer is emulated.
 HOST_KERNEL_ONLY = {"realtime_loop"}
-# The fleet runs on the userspace bus only: it adds two daemons' worth of cycles, and UML's emulated
-# timer makes that minutes (the fleet code itself takes socketcan:vcan<i>, uvmsctl hil coop --backend).
+# The fleet runs on the userspace bus only: two daemons' cycles cost about 94 ms per period inside UML
+# (200 periods in 18.7 s, `uvmsctl hil coop --backend socketcan` on vcan0/vcan1 in the guest), which
+# would add two minutes to the SocketCAN suite; the fleet code is the same on both buses.
 UDPMC_ONLY = {"fleet"}
 
 TESTS = {

@@ -55,7 +55,6 @@ def test_unknown_kill_agent(tmp_path):
 def test_start_states_from_the_scenario():
     """Every vehicle starts where its arm at q0 holds the object at object_start with its grasp: the C++
     scenario's start state, checked through the HIL's own numpy kinematics."""
-    sys.path.insert(0, str(BUILD / "msgs" / "python"))
     from uvms.hil.fleet import fleet_scenario, grasp_frame
     from uvms.hil.runner import CONFIG, ArmKinematics
 
@@ -120,3 +119,33 @@ def test_two_daemons_one_clock_kill(tmp_path):
     for agent in (1, 2):
         cfg = (out / f"agent{agent}" / "uvmsd.yaml").read_text()
         assert f"agent_id: {agent}" in cfg
+
+
+def test_agent_configs_are_valid_daemon_configurations(tmp_path):
+    """The generated per-agent files: own agent id and `_<id>` channels, the clock channels shared,
+    paths absolute, telemetry every cycle, and uvmsd --check-config accepts them."""
+    import yaml
+    from uvms.hil.fleet import write_agent_config
+    from uvms.hil.runner import CONFIG
+
+    template = yaml.safe_load((CONFIG / "uvmsd_hil.yaml").read_text())
+    for agent in (1, 2):
+        path = write_agent_config(CONFIG / "uvmsd_hil.yaml", tmp_path / f"a{agent}", agent)
+        cfg = yaml.safe_load(path.read_text())
+        assert cfg["agent_id"] == agent
+        ch = cfg["lcm"]["channels"]
+        for key, name in template["lcm"]["channels"].items():
+            assert ch[key] == (name if key in ("clock", "clock_ack") else f"{name}_{agent}")
+        assert Path(cfg["mission"]).is_absolute() and Path(cfg["mission"]).is_file()
+        assert cfg["lcm"]["telemetry_rate_hz"] == cfg["loop"]["rate_hz"]
+        r = subprocess.run([str(UVMSD), "--check-config", str(path)], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert f"agent {agent}" in r.stdout
+
+
+def test_max_pairwise_difference():
+    from uvms.hil.fleet import max_pairwise_difference
+
+    a, b, c = np.zeros(6), np.r_[1.0, 0, 0, 0, 0, 0], np.r_[0, 0, 0, 0, 0, 3.0]
+    assert max_pairwise_difference([a]) == 0.0
+    assert max_pairwise_difference([a, b, c]) == pytest.approx(np.sqrt(10.0))

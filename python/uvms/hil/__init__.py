@@ -4,4 +4,6 @@ Submodules:
     uvms.hil.drives   CiA 402 joint and thruster drives as CANopen nodes (canopen LocalNode on python-can)
     uvms.hil.vehicle  rigid-body vehicle dynamics driven by the thruster drives
     uvms.hil.runner   lockstep runner: uvmsd against the simulated drives and vehicle
+    uvms.hil.fleet    N vehicles, N uvmsd (each its own drives and CAN bus), one lockstep clock
+    uvms.hil.cli      `uvmsctl hil coop`
 """

@@ -151,15 +151,15 @@ def run_hil_coop(args: argparse.Namespace) -> int:
         print(f"uvmsctl: error: {e}", file=sys.stderr)
         return EXIT_ERROR
     tol_m, tol_rad = args.tolerance
-    try:
+    try:  # the daemons are stopped whatever happens (they would wait for the clock forever)
         f.start()
         reached = f.run(args.duration, tol_m, tol_rad, kill_agent=args.kill_agent, kill_at_s=args.kill_at)
         summ = f.summary(tol_m, tol_rad)
     except (RuntimeError, TimeoutError, ValueError) as e:
         print(f"uvmsctl: error: {e} (daemon stderr in {args.out}/agent*/uvmsd.stderr)", file=sys.stderr)
-        f.stop()
         return EXIT_ERROR
-    rc = f.stop()
+    finally:
+        rc = f.stop()
     summ["daemon_exit_status"] = {str(k): v for k, v in rc.items()}
     (args.out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
     if not args.quiet:
@@ -178,5 +178,12 @@ def run_hil_coop(args: argparse.Namespace) -> int:
         print(
             f"  commanded twist mismatch {summ['max_commanded_twist_mismatch']:.3g}, realised "
             f"{summ['max_realised_twist_mismatch']:.3g}; wrote {args.out / 'summary.json'} and {f.log_path}"
+        )
+    if not reached:
+        sys.stdout.flush()
+        print(
+            f"uvmsctl: goal NOT reached within {args.duration:g} s by every running daemon (own estimate, "
+            f"{tol_m} m / {tol_rad} rad): summary.json has reached: false",
+            file=sys.stderr,
         )
     return EXIT_OK
