@@ -305,7 +305,8 @@ def test_fleet(r: HilRunner, args) -> str:
     id, CAN bus and goal: its grasp frame of the object at the goal), one lockstep clock. Both start
     where their arm at q0 holds the object at coop_2.yaml's object_start with their grasp. Agent 2's
     daemon is killed mid-transport: its drives keep their last targets (no master), the clock goes on
-    without its acks, and agent 1 reaches its goal regardless."""
+    without its acks and agent 1 is not disturbed; restarted, it configures its drives again and both
+    bring their object within 1 cm / 0.01 rad."""
     from uvms.hil.fleet import HilFleet, fleet_scenario
 
     # A short transport (0.3 m, 5 deg) keeps the suite fast; the shipped goal is `uvmsctl hil coop`'s.
@@ -318,6 +319,11 @@ def test_fleet(r: HilRunner, args) -> str:
     f = HilFleet(scen, out, backend=args.backend, uvmsd=args.uvmsd, goal=goal)
     v1, v2 = f.vehicle(1), f.vehicle(2)
     expect(v1.can_url != v2.can_url, f"one bus for both vehicles: {v1.can_url}")
+    modes1 = set()
+
+    def watch(*_):
+        modes1.add(v1.mode)
+
     try:
         f.start()
         # Start poses from the C++ scenario: both grasps at the object start (our own kinematics).
@@ -331,39 +337,43 @@ def test_fleet(r: HilRunner, args) -> str:
                 both_run = True
                 break
         expect(both_run, f"daemons not in RUN within 10 s (modes {v1.mode}, {v2.mode})")
-        f.run(3.0, tol_m=0.0, tol_rad=0.0)  # mid-transport
-        moving = np.linalg.norm(v2.drives.joint_targets())
-        expect(moving > 0, "agent 2's arm not commanded before the kill")
+        f.run(3.0, tol_m=0.0, tol_rad=0.0, progress=watch)  # mid-transport
+        expect(np.linalg.norm(v2.drives.joint_targets()) > 0, "agent 2's arm not commanded before the kill")
         f.kill(2)
         t_kill = f.t
         targets = list(v2.drives.joint_targets())
-        reached = f.run(args.mission_time, tol_m=0.01, tol_rad=0.01)
-        summ = f.summary()
+        f.run(1.0, tol_m=0.0, tol_rad=0.0, progress=watch)
         expect(list(v2.drives.joint_targets()) == targets, "agent 2's drives got new targets after the kill")
         expect(all(d.following for d in v2.drives.joints), "agent 2's drives left operation without a master")
-        expect(reached, f"agent 1 not within 1 cm / 0.01 rad (own estimate): {summ['agents']['1']}")
-        a1 = summ["agents"]["1"]
-        expect(
-            a1["simulated_position_error_m"] <= 0.02 and a1["simulated_orientation_error_rad"] <= 0.02,
-            f"agent 1's simulated object error {a1['simulated_position_error_m']:.4f} m",
-        )
-        expect(v1.mode == "RUN" and v1.status.deadline_misses == 0, f"agent 1: {v1.mode}")
+        f.restart(2)
+        t_restart = f.t
+        reached = f.run(args.mission_time, tol_m=0.01, tol_rad=0.01, progress=watch)
+        summ = f.summary()
+        expect(reached, f"objects not within 1 cm / 0.01 rad (own estimates): {summ['agents']}")
+        expect(modes1 == {"RUN"}, f"agent 1 left RUN while agent 2 was killed/restarted: {modes1}")
+        for k, a in summ["agents"].items():
+            expect(
+                a["simulated_position_error_m"] <= 0.02 and a["simulated_orientation_error_rad"] <= 0.02,
+                f"agent {k}'s simulated object error {a['simulated_position_error_m']:.4f} m",
+            )
+            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
+        a1, a2 = summ["agents"]["1"], summ["agents"]["2"]
+        expect(v1.status.deadline_misses == 0, f"agent 1: {v1.status.deadline_misses} deadline misses")
         expect(not faults_with(v1, fault_report_t.HEARTBEAT_LOST), "agent 1 lost a heartbeat")
         # Every cycle of agent 1 published and acked: telemetry every cycle on its own channels.
         expect(
             a1["cycles_reported"] == f.clock.seq + 1, f"{a1['cycles_reported']} states, {f.clock.seq} ticks"
         )
-        for k, a in summ["agents"].items():
-            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
         (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
     finally:
         rc = f.stop()
-    expect(rc[1] == 0, f"agent 1's uvmsd exit status {rc[1]}")
+    expect(rc == {1: 0, 2: 0}, f"uvmsd exit status {rc}")
     expect(f.log_path.stat().st_size > 0, "empty LCM log")
     return (
-        f"t_kill={t_kill:.2f} time_to_1cm_s={a1['time_to_1cm_s']} "
-        f"final_error_m={a1['final_position_error_m']:.4f} sim_s={summ['sim_time_s']:.1f} "
-        f"steps={summ['steps']} realised_twist_mismatch={summ['max_realised_twist_mismatch']:.3g} "
+        f"t_kill={t_kill:.2f} t_restart={t_restart:.2f} time_to_1cm_s={a1['time_to_1cm_s']},"
+        f"{a2['time_to_1cm_s']} final_error_m={a1['final_position_error_m']:.4f},"
+        f"{a2['final_position_error_m']:.4f} sim_s={summ['sim_time_s']:.1f} steps={summ['steps']} "
+        f"realised_twist_mismatch={summ['max_realised_twist_mismatch']:.3g} "
         f"cycle_allocations=" + ",".join(str(a["cycle_allocations"]) for a in summ["agents"].values())
     )
 

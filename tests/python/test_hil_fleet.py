@@ -38,6 +38,7 @@ def uvmsctl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
         (["--agents", "1"], "--agents must be >= 2"),
         (["--kill-agent", "2"], "--kill-agent and --kill-at go together"),
         (["--kill-at", "2"], "--kill-agent and --kill-at go together"),
+        (["--kill-agent", "2", "--kill-at", "2", "--restart-at", "1"], "--restart-at needs --kill-at before"),
     ],
 )
 def test_usage_errors(tmp_path, args, message):

@@ -48,6 +48,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_positive_float, default=200.0, help="simulated time limit [s] (200)")
     p.add_argument("--kill-agent", type=int, metavar="ID", help="SIGKILL this agent's daemon at --kill-at")
     p.add_argument("--kill-at", type=_positive_float, metavar="S", help="time of the kill [s]")
+    p.add_argument(
+        "--restart-at", type=_positive_float, metavar="S", help="start the killed daemon again at S [s]"
+    )
     p.add_argument("--backend", choices=("udpmc", "socketcan"), default="udpmc", help="CAN backend (udpmc)")
     p.add_argument(
         "--config",
@@ -120,6 +123,9 @@ def run_hil_coop(args: argparse.Namespace) -> int:
     if (args.kill_agent is None) != (args.kill_at is None):
         print("uvmsctl: error: --kill-agent and --kill-at go together", file=sys.stderr)
         return EXIT_USAGE
+    if args.restart_at is not None and (args.kill_at is None or args.restart_at <= args.kill_at):
+        print("uvmsctl: error: --restart-at needs --kill-at before it", file=sys.stderr)
+        return EXIT_USAGE
     if not in_private_netns():
         if os.environ.get("UVMS_HIL_NETNS"):
             print("uvmsctl: error: still in the default network namespace after unshare", file=sys.stderr)
@@ -153,7 +159,14 @@ def run_hil_coop(args: argparse.Namespace) -> int:
     tol_m, tol_rad = args.tolerance
     try:  # the daemons are stopped whatever happens (they would wait for the clock forever)
         f.start()
-        reached = f.run(args.duration, tol_m, tol_rad, kill_agent=args.kill_agent, kill_at_s=args.kill_at)
+        reached = f.run(
+            args.duration,
+            tol_m,
+            tol_rad,
+            kill_agent=args.kill_agent,
+            kill_at_s=args.kill_at,
+            restart_at_s=args.restart_at,
+        )
         summ = f.summary(tol_m, tol_rad)
     except (RuntimeError, TimeoutError, ValueError) as e:
         print(f"uvmsctl: error: {e} (daemon stderr in {args.out}/agent*/uvmsd.stderr)", file=sys.stderr)
@@ -174,6 +187,7 @@ def run_hil_coop(args: argparse.Namespace) -> int:
                 f"{a['final_orientation_error_rad']:.4g} rad, time to 1 cm {a['time_to_1cm_s']}, "
                 f"allocations {a['cycle_allocations']}"
                 + (f", killed at {a['killed_at_s']:.2f} s" if a["killed_at_s"] is not None else "")
+                + "".join(f", restarted at {t:.2f} s" for t in a["restarted_at_s"])
             )
         print(
             f"  commanded twist mismatch {summ['max_commanded_twist_mismatch']:.3g}, realised "

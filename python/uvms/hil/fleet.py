@@ -142,6 +142,9 @@ class _StateLog:
         self.tool_twist: list[list[float]] = []
 
     def __call__(self, m) -> None:
+        if self.t and m.t < self.t[-1]:
+            # A restarted daemon's first cycle runs at its own t = 0, before its first tick.
+            return
         self.t.append(float(m.t))
         self.position_error.append(float(np.linalg.norm(m.goal_position_error)))
         self.orientation_error.append(float(np.linalg.norm(m.goal_orientation_error)))
@@ -212,6 +215,7 @@ class HilFleet:
         self.log_path = self.out / "log.lcm" if log else None
         self._log: lcm.EventLog | None = None
         self.killed_at: dict[int, float] = {}
+        self.restarted_at: dict[int, list[float]] = {}
         self.max_realised_twist_mismatch = 0.0
         self.statuses: dict[int, Any] = {}
         self.wall_time_s = 0.0
@@ -253,6 +257,23 @@ class HilFleet:
         v.kill()
         self.killed_at[agent_id] = self.clock.t
 
+    def restart(self, agent_id: int, timeout_s: float = 30.0) -> None:
+        """Start a killed agent's daemon again (same configuration, same drives: it resets and configures
+        them over the bus) and wait for its first status; the clock waits for its acks from then on."""
+        v = self.vehicle(agent_id)
+        if not v.killed:
+            raise ValueError(f"agent {agent_id}'s daemon is running")
+        v.status, v.state, v.acked = None, None, self.clock.seq
+        v.killed = False
+        v.spawn_daemon(append_log=True)
+        deadline = time.monotonic() + timeout_s
+        while v.status is None:
+            v.check_alive("after its restart, before its first status")
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no status from the restarted uvmsd of agent {agent_id}")
+            self.clock.lc.handle_timeout(50)
+        self.restarted_at.setdefault(agent_id, []).append(self.clock.t)
+
     # ---- running ----
     @property
     def t(self) -> float:
@@ -285,16 +306,25 @@ class HilFleet:
         tol_rad: float = 0.01,
         kill_agent: int | None = None,
         kill_at_s: float | None = None,
+        restart_at_s: float | None = None,
         progress=None,
     ) -> bool:
         """Run until every running daemon reports the object within tolerance, or for duration_s; kill
-        kill_agent's daemon at kill_at_s. True if the tolerance was reached."""
+        kill_agent's daemon at kill_at_s (and start it again at restart_at_s). True if the tolerance was
+        reached."""
         w0 = time.monotonic()
         n = int(round(duration_s / self.dt))
         reached = False
         for k in range(n):
             if kill_agent is not None and kill_agent not in self.killed_at and self.t >= kill_at_s - 1e-9:
                 self.kill(kill_agent)
+            if (
+                restart_at_s is not None
+                and kill_agent in self.killed_at
+                and kill_agent not in self.restarted_at
+                and self.t >= restart_at_s - 1e-9
+            ):
+                self.restart(kill_agent)
             self.step()
             if progress is not None:
                 progress(k + 1, n, self.t)
@@ -331,7 +361,7 @@ class HilFleet:
             m = _model.UvmsModel.from_yaml(str(v.vehicle_path))
             q = np.asarray(rec.q)
             margin = np.minimum(q - np.asarray(m.q_min), np.asarray(m.q_max) - q)
-            status = self.statuses.get(v.agent_id, v.status)
+            status = v.status if v.running else self.statuses.get(v.agent_id, v.status)
             truth_p, truth_o = v.goal_errors()
             per[str(v.agent_id)] = {
                 "final_position_error_m": float(ep[-1]),
@@ -344,6 +374,7 @@ class HilFleet:
                 "deadline_misses": int(status.deadline_misses) if status else None,
                 "final_mode": status.mode_name if status else "",
                 "killed_at_s": self.killed_at.get(v.agent_id),
+                "restarted_at_s": self.restarted_at.get(v.agent_id, []),
                 "simulated_position_error_m": truth_p,
                 "simulated_orientation_error_rad": truth_o,
                 "can_bus": v.can_url,
@@ -356,7 +387,7 @@ class HilFleet:
             "goal": _pose_yaml(self.goal),
             "goal_tolerance_m": tol_m,
             "goal_tolerance_rad": tol_rad,
-            "reached": all(a["reached"] for a in per.values() if a["killed_at_s"] is None),
+            "reached": all(a["reached"] for v, a in zip(self.vehicles, per.values()) if v.running),
             "max_commanded_twist_mismatch": self.max_commanded_twist_mismatch(),
             "max_realised_twist_mismatch": self.max_realised_twist_mismatch,
             "dt": self.dt,

@@ -249,6 +249,10 @@ class HilVehicle:
                 for n, t in zip(self.thruster_nodes, self.vehicle.params.thrusters)
             ],
         )
+        self.spawn_daemon()
+
+    def spawn_daemon(self, append_log: bool = False) -> None:
+        """Start this vehicle's uvmsd in lockstep mode (its drives already on the bus)."""
         args = [
             str(self.uvmsd),
             "--config",
@@ -259,7 +263,11 @@ class HilVehicle:
             self.lcm_url,
             "--lockstep",
         ]
-        err = open(self.log_dir / "uvmsd.stderr", "w") if self.log_dir else subprocess.DEVNULL
+        err = (
+            open(self.log_dir / "uvmsd.stderr", "a" if append_log else "w")
+            if self.log_dir
+            else subprocess.DEVNULL
+        )
         self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err)
 
     @property
