@@ -191,7 +191,6 @@ class HilFleet:
                 coop = {
                     "grasp_yaw_deg": a.grasp_yaw_deg,
                     "partners": [j for j in ids if j != a.agent_id],
-                    "object_start": _pose_yaml(scenario.object_start),
                     "goal": _pose_yaml(self.goal),
                 }
             cfg = write_agent_config(self.template, d, a.agent_id, coop)
