@@ -150,3 +150,53 @@ def test_max_pairwise_difference():
     a, b, c = np.zeros(6), np.r_[1.0, 0, 0, 0, 0, 0], np.r_[0, 0, 0, 0, 0, 3.0]
     assert max_pairwise_difference([a]) == 0.0
     assert max_pairwise_difference([a, b, c]) == pytest.approx(np.sqrt(10.0))
+
+
+FLEET_TWICE = r"""
+import json, sys
+from uvms.hil.fleet import HilFleet, fleet_scenario
+out = []
+for run in range(2):
+    f = HilFleet(fleet_scenario(2), sys.argv[2] + f"/run{run}", uvmsd=sys.argv[1], log=False)
+    f.start()
+    f.run(2.5, tol_m=0.0, tol_rad=0.0)
+    out.append({str(v.agent_id): {"p": v.vehicle.p.tolist(), "q": v.joint_positions().tolist(),
+                                  "mode": v.mode, "cycles": v.status.cycles} for v in f.vehicles})
+    out[-1]["t"] = f.t
+    f.stop()
+print(json.dumps(out))
+"""
+
+
+def test_fleet_runs_are_reproducible(tmp_path):
+    """Two daemons on one lockstep clock: the interleaving is fixed, so two runs are bit-identical."""
+    assert UVMSD.exists(), f"uvmsd not built at {UVMSD}"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = f"{BUILD / 'msgs' / 'python'}:{ROOT / 'python'}:{env.get('PYTHONPATH', '')}"
+    net = 'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec "$@"'
+    p = subprocess.run(
+        [
+            "unshare",
+            "-n",
+            "sh",
+            "-c",
+            net,
+            "sh",
+            sys.executable,
+            "-c",
+            FLEET_TWICE,
+            str(UVMSD),
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    a, b = json.loads(p.stdout.strip().splitlines()[-1])
+    assert a == b
+    assert a["t"] == pytest.approx(2.5)
+    for agent in ("1", "2"):
+        assert a[agent]["mode"] == "RUN" and a[agent]["cycles"] == 125
+    assert a["1"]["p"] != a["2"]["p"]  # two vehicles, two trajectories
