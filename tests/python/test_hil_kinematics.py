@@ -36,6 +36,7 @@ def test_every_arm_matches_the_cpp_model(vehicle):
 
 def test_dual_arm_closed_chain_at_the_start():
     a, b = ArmKinematics.all_from_vehicle_yaml(CONFIG / "vehicle_dual.yaml")
+    assert (a.name, b.name) == ("a", "b")
     Ta, Tb = a.start_pose @ a.vehicle_to_tool(a.q0), b.start_pose @ b.vehicle_to_tool(b.q0)
     assert np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) < 1e-9
     assert rotation_angle(Ta[:3, :3].T @ Tb[:3, :3]) < 1e-7
@@ -62,3 +63,15 @@ def test_joint_drive_list_orders_the_buses_as_the_vehicle_file():
     assert [j["node_id"] for j in joint_drive_list(dual, ["a", "b"])] == ids
     dual["arms"].reverse()  # the configuration may list the arms in any order
     assert [j["node_id"] for j in joint_drive_list(dual, ["a", "b"])] == ids
+
+
+def test_the_daemons_dual_mission_is_mission_dual_with_the_drift_fix():
+    """config/mission_dual_uvmsd.yaml (uvmsd_dual*.yaml) = mission_dual.yaml with k_c = 1/s only."""
+    paper = yaml.safe_load((CONFIG / "mission_dual.yaml").read_text())
+    daemon = yaml.safe_load((CONFIG / "mission_dual_uvmsd.yaml").read_text())
+    assert paper["tasks"][0]["type"] == "rigid_grasp" and paper["tasks"][0]["drift_gain"] == 0.0
+    assert daemon["tasks"][0]["drift_gain"] == 1.0
+    daemon["tasks"][0]["drift_gain"] = 0.0
+    assert daemon == paper
+    for f in ("uvmsd_dual.yaml", "uvmsd_dual_hil.yaml"):
+        assert yaml.safe_load((CONFIG / f).read_text())["mission"] == "mission_dual_uvmsd.yaml"
