@@ -351,7 +351,7 @@ class HilFleet:
         from ..summary import tilt_angles
 
         per: dict[str, dict[str, Any]] = {}
-        for v in self.vehicles:
+        for v, a in zip(self.vehicles, self.scenario.agents):
             rec = self.records[v.agent_id]
             if not rec.t:
                 raise ValueError(f"summary: no vehicle_state_t from agent {v.agent_id}")
@@ -361,7 +361,9 @@ class HilFleet:
             q = np.asarray(rec.q)
             margin = np.minimum(q - np.asarray(m.q_min), np.asarray(m.q_max) - q)
             status = v.status if v.running else self.statuses.get(v.agent_id, v.status)
-            truth_p, truth_o = v.goal_errors()
+            # The agent's grasp frame at the object goal (the daemon of a cooperating agent is sent the
+            # object goal itself).
+            truth_p, truth_o = v.goal_errors(grasp_frame(self.goal, a.grasp_yaw_deg))
             per[str(v.agent_id)] = {
                 "final_position_error_m": float(ep[-1]),
                 "final_orientation_error_rad": float(eo[-1]),

@@ -457,10 +457,14 @@ class HilVehicle:
         w = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
         return np.concatenate([(T1[:3, 3] - T0[:3, 3]) / (2 * h), w / (2 * h)])
 
-    def goal_errors(self) -> tuple[float, float]:
+    def goal_errors(self, goal: np.ndarray | None = None) -> tuple[float, float]:
+        """Position and rotation error of the simulated tool frame from `goal` (4x4; default: the goal
+        sent to the daemon, else the mission's)."""
         T = self.tool_pose()
-        gp = self.goal_override[:3, 3] if self.goal_override is not None else self.goal_position
-        gR = self.goal_override[:3, :3] if self.goal_override is not None else self.goal_rotation
+        if goal is None and self.goal_override is not None:
+            goal = self.goal_override
+        gp = goal[:3, 3] if goal is not None else self.goal_position
+        gR = goal[:3, :3] if goal is not None else self.goal_rotation
         return float(np.linalg.norm(gp - T[:3, 3])), rotation_angle(gR @ T[:3, :3].T)
 
 
