@@ -23,7 +23,7 @@ add_library(uvms_kdl INTERFACE)
 target_include_directories(uvms_kdl SYSTEM INTERFACE ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(uvms_kdl INTERFACE ${orocos_kdl_LIBRARIES})
 
-uvms_component(core Eigen3::Eigen)
+uvms_component(core Eigen3::Eigen yaml-cpp)
 uvms_component(icat uvms_core)
 uvms_component(model uvms_core uvms_kdl urdfdom::urdfdom_model yaml-cpp)
 uvms_component(tasks uvms_icat uvms_model)

@@ -57,6 +57,9 @@ def goal_matrix(goal: Sequence[float]) -> np.ndarray:
         raise ValueError(f"goal needs 6 numbers X Y Z ROLL PITCH YAW, got {len(g)}")
     if not all(math.isfinite(v) for v in g):
         raise ValueError(f"goal must be finite, got {g}")
+    # The bounds of the configuration reader (config/README.md): 1e5 m, 360 deg.
+    if not all(abs(v) <= 1e5 for v in g[:3]) or not all(abs(v) <= 360.0 for v in g[3:]):
+        raise ValueError(f"goal position must be within +-1e5 m and its angles within +-360 deg, got {g}")
     r, p, y = (math.radians(v) for v in g[3:])
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     R = np.array(

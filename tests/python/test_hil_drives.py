@@ -309,11 +309,15 @@ def test_interoperates_with_the_canopen_package_master():
         assert node.sdo[0x1000].raw == hd.DEVICE_TYPE_CIA402
         assert node.sdo[0x6064].raw == 1000
         node.sdo[0x1017].raw = 10
-        node.nmt.wait_for_heartbeat(timeout=1.0)
+        node.nmt.wait_for_heartbeat(timeout=30.0)
         assert node.nmt.state == "PRE-OPERATIONAL"
         node.nmt.state = "OPERATIONAL"
-        time.sleep(0.05)
-        node.nmt.wait_for_heartbeat(timeout=1.0)
+        # the drive applies the NMT command in its own thread: wait for the state, generous deadline
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end:
+            node.nmt.wait_for_heartbeat(timeout=30.0)
+            if node.nmt.state == "OPERATIONAL":
+                break
         assert node.nmt.state == "OPERATIONAL"
         with pytest.raises(canopen.SdoAbortedError):
             node.sdo[0x6041].raw = 1

@@ -29,7 +29,7 @@ SCRIPT = textwrap.dedent(
         # send one frame, let the drives answer; wait for a frame with id `want` or `settle` s
         bus.send(can.Message(arbitration_id=cob, data=bytes(data), is_extended_id=False))
         got = []
-        end = time.monotonic() + (1.0 if want is not None else settle)
+        end = time.monotonic() + (30.0 if want is not None else settle)
         while time.monotonic() < end:
             ds.process(t)
             while (m := bus.recv(0.0)) is not None:

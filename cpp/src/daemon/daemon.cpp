@@ -11,12 +11,11 @@
 namespace uvms::daemon {
 namespace {
 
-std::string vehicleFile(const DaemonConfig& c, const control::Controller& ctl) {
-  return c.vehicle_file.empty() ? ctl.model().source() : c.vehicle_file;
-}
-
-vehicle::VehicleActuationConfig loadActuation(const std::string& file) {
-  return vehicle::loadVehicleActuation(file);
+// Thrusters and velocity controller: from the mission's vehicle file as the controller's model read it
+// (the file is read once), or from the configuration's own `vehicle:` file.
+vehicle::VehicleActuationConfig loadActuation(const DaemonConfig& c, const control::Controller& ctl) {
+  return c.vehicle_file.empty() ? vehicle::vehicleActuation(ctl.model().spec())
+                                : vehicle::loadVehicleActuation(c.vehicle_file);
 }
 
 // The drive lists as the CanopenHardware will build them, validated without opening a bus.
@@ -43,7 +42,7 @@ void checkDrives(const DaemonConfig& c, const UvmsModel& model, const vehicle::T
 std::string checkConfiguration(const std::string& path) {
   const DaemonConfig c = loadDaemonConfig(path);
   control::Controller ctl(c.mission_file);
-  const vehicle::VehicleActuationConfig act = loadActuation(vehicleFile(c, ctl));
+  const vehicle::VehicleActuationConfig act = loadActuation(c, ctl);
   const vehicle::AllocationModel alloc(act.layout);
   checkDrives(c, ctl.model(), act.layout);
   std::ostringstream o;
@@ -58,7 +57,7 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   if (!opt_.lcm_override.empty()) cfg_.lcm.url = opt_.lcm_override;
   if (opt_.lockstep >= 0) cfg_.lockstep = opt_.lockstep == 1;
   controller_ = std::make_unique<control::Controller>(cfg_.mission_file);
-  actuation_ = loadActuation(vehicleFile(cfg_, *controller_));
+  actuation_ = loadActuation(cfg_, *controller_);
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
   checkDrives(cfg_, controller_->model(), actuation_.layout);
   hardware_ =

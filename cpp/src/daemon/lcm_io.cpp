@@ -17,6 +17,7 @@
 #include <uvms_msgs/task_state_t.hpp>
 #include <uvms_msgs/vehicle_state_t.hpp>
 
+#include "decode_guard.hpp"
 #include "uvms/control/controller.hpp"
 #include "uvms/daemon/core.hpp"
 
@@ -140,10 +141,10 @@ void LcmIo::reject(const std::string& channel, const char* why) {
 void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) {
   counters_.received.fetch_add(1);
   const LcmChannels& ch = cfg_.lcm.channels;
-  const int len = size > std::size_t(1 << 30) ? -1 : int(size);
+  std::string why;  // reason of a rejected decode
   if (channel == ch.navigation) {
     uvms_msgs::navigation_t m;
-    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode navigation_t");
+    if (!detail::decodeGuarded(m, "navigation_t", data, size, why)) return reject(channel, why.c_str());
     if (m.agent_id != cfg_.agent_id) return reject(channel, "navigation for another agent");
     if (!m.valid) return reject(channel, "navigation flagged invalid by its source");
     if (!finiteArr(m.pose.position, 3) || !finiteArr(m.pose.orientation, 4) || !finiteArr(m.velocity, 6))
@@ -171,8 +172,8 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
   }
   if (channel == ch.supervisor) {
     uvms_msgs::supervisor_command_t m;
-    if (len < 0 || m.decode(data, 0, len) != len)
-      return reject(channel, "cannot decode supervisor_command_t");
+    if (!detail::decodeGuarded(m, "supervisor_command_t", data, size, why))
+      return reject(channel, why.c_str());
     if (m.agent_id != cfg_.agent_id && m.agent_id != -1) return reject(channel, "command for another agent");
     if (m.command < uvms_msgs::supervisor_command_t::NONE ||
         m.command > uvms_msgs::supervisor_command_t::SHUTDOWN)
@@ -192,7 +193,7 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
   for (std::size_t i = 0; i < cfg_.partners.size(); ++i) {
     if (channel != cfg_.partners[i].channel) continue;
     uvms_msgs::vehicle_state_t m;
-    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode vehicle_state_t");
+    if (!detail::decodeGuarded(m, "vehicle_state_t", data, size, why)) return reject(channel, why.c_str());
     if (m.agent_id != cfg_.partners[i].agent_id) return reject(channel, "state of an unexpected agent");
     if (!finiteArr(m.vehicle_pose.position, 3)) return reject(channel, "non-finite partner position");
     PartnerSample s;
@@ -204,7 +205,7 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
   }
   if (lockstep_ && channel == ch.clock) {
     uvms_msgs::lockstep_t m;
-    if (len < 0 || m.decode(data, 0, len) != len) return reject(channel, "cannot decode lockstep_t");
+    if (!detail::decodeGuarded(m, "lockstep_t", data, size, why)) return reject(channel, why.c_str());
     if (!std::isfinite(m.t) || m.t < last_tick_t_ || m.seq <= last_tick_seq_)
       return reject(channel, "lockstep tick out of order");
     LockstepAck tick;

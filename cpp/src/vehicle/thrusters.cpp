@@ -6,6 +6,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "uvms/core/vehicle_spec.hpp"
+
 namespace uvms::vehicle {
 
 void ThrusterLayout::validate(const std::string& context) const {
@@ -33,28 +35,13 @@ void ThrusterLayout::validate(const std::string& context) const {
       bad("max_thrust_reverse", "must be > 0");
     if (!(t.time_constant >= 0.0) || !std::isfinite(t.time_constant)) bad("time_constant", "must be >= 0");
     const std::size_t n = t.curve_speed.size();
-    if (n < 2) bad("curve.speed", "needs at least 2 points");
     if (t.curve_thrust.size() != n)
       bad("curve.thrust",
           "has " + std::to_string(t.curve_thrust.size()) + " points, curve.speed has " + std::to_string(n));
-    bool zero = false;
-    for (std::size_t j = 0; j < n; ++j) {
-      if (!std::isfinite(t.curve_speed[j])) bad("curve.speed", "must be finite");
-      if (!std::isfinite(t.curve_thrust[j])) bad("curve.thrust", "must be finite");
-      if (j > 0 && !(t.curve_speed[j] > t.curve_speed[j - 1]))
-        bad("curve.speed", "must be strictly increasing");
-      if (j > 0 && !(t.curve_thrust[j] >= t.curve_thrust[j - 1]))
-        bad("curve.thrust", "must be non-decreasing");
-      if (t.curve_speed[j] == 0.0) {
-        zero = true;
-        if (t.curve_thrust[j] != 0.0) bad("curve.thrust", "thrust at speed 0 must be 0");
-      }
-    }
-    if (!zero) bad("curve.speed", "must contain the point speed 0 (thrust 0)");
-    if (t.curve_thrust.back() < t.max_forward_thrust * (1.0 - 1e-9))
-      bad("curve.thrust", "does not reach max_thrust_forward");
-    if (-t.curve_thrust.front() < t.max_reverse_thrust * (1.0 - 1e-9))
-      bad("curve.thrust", "does not reach -max_thrust_reverse");
+    const char* key = nullptr;
+    if (const char* problem = thrustCurveProblem(t.curve_speed.data(), t.curve_thrust.data(), n,
+                                                 t.max_forward_thrust, t.max_reverse_thrust, &key))
+      bad(key, problem);
   }
 }
 

@@ -28,7 +28,6 @@ from pathlib import Path
 
 import lcm
 import numpy as np
-import yaml
 from uvms_msgs import (
     daemon_status_t,
     fault_report_t,
@@ -38,19 +37,13 @@ from uvms_msgs import (
 )
 
 from . import drives as _drives
-from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3, rpy_to_rot
+from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3
+from .vehicle_file import VehicleFile, load_yaml, read_vehicle_file, rpy_to_rot, transform
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
 DEFAULT_LCM = "udpm://239.255.76.67:7667?ttl=0"
 DEFAULT_UDPMC = "udpmc:239.74.163.2:43113"
-
-
-def _transform(xyz, rpy) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = rpy_to_rot(*[float(x) for x in rpy])
-    T[:3, 3] = [float(x) for x in xyz]
-    return T
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -71,15 +64,24 @@ class ArmKinematics:
 
     @staticmethod
     def from_vehicle_yaml(path: Path) -> ArmKinematics:
-        doc = yaml.safe_load(Path(path).read_text())
-        arm = doc["arms"][0]
-        root = ET.parse(Path(path).parent / arm["urdf"]).getroot()
+        return ArmKinematics.from_vehicle_file(read_vehicle_file(path))
+
+    @staticmethod
+    def from_vehicle_file(vf: VehicleFile) -> ArmKinematics:
+        """Arm a (the first) and the start pose of an already read vehicle file."""
+        path = vf.path
+        if not vf.arms:
+            vf.fail("arms", "missing (needed by the HIL arm kinematics)")
+        arm = vf.arms[0]
+        root = ET.parse(arm.urdf).getroot()
         by_child = {}
         for j in root.findall("joint"):
             by_child[j.find("child").get("link")] = j
         chain = []
-        link = arm["tip_link"]
-        while link != arm["base_link"]:
+        link = arm.tip_link
+        while link != arm.base_link:
+            if link not in by_child:
+                raise ValueError(f"{arm.urdf}: no joint leads to link '{link}' from '{arm.base_link}'")
             j = by_child[link]
             o = j.find("origin")
             xyz = [float(x) for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
@@ -91,19 +93,14 @@ class ArmKinematics:
                 axis /= np.linalg.norm(axis)
             elif j.get("type") != "fixed":
                 raise ValueError(f"{path}: joint {j.get('name')}: unsupported type {j.get('type')}")
-            chain.append((_transform(xyz, rpy), axis))
+            chain.append((transform(xyz, rpy), axis))
             link = j.find("parent").get("link")
         chain.reverse()
-        mount, tool = arm.get("mount", {}), arm.get("tool", {})
-        st = doc.get("start", {})
-        start = _transform(st.get("position", [0, 0, 0]), st.get("rpy", [0, 0, 0]))
-        return ArmKinematics(
-            chain,
-            _transform(mount.get("xyz", [0, 0, 0]), mount.get("rpy", [0, 0, 0])),
-            _transform(tool.get("xyz", [0, 0, 0]), tool.get("rpy", [0, 0, 0])),
-            arm["q0"],
-            start,
-        )
+        n = sum(axis is not None for _, axis in chain)
+        q0 = np.zeros(n) if arm.q0 is None else arm.q0
+        if q0.shape != (n,):
+            vf.fail("arms[0].q0", f"expected {n} numbers, got {q0.size}")
+        return ArmKinematics(chain, arm.mount, arm.tool, q0, vf.start)
 
     def vehicle_to_tool(self, q) -> np.ndarray:
         T = self.vTb.copy()
@@ -152,7 +149,7 @@ class HilRunner:
         self.uvmsd = Path(uvmsd)
         self.config_path = Path(config)
         self.log_dir = Path(log_dir) if log_dir else None
-        cfg = yaml.safe_load(self.config_path.read_text())
+        cfg = load_yaml(self.config_path)
         self.cfg = cfg
         self.rate_hz = float(cfg.get("loop", {}).get("rate_hz", 100.0))
         self.dt = 1.0 / self.rate_hz
@@ -170,7 +167,7 @@ class HilRunner:
         self.ch = ch
         base = self.config_path.parent
         self.mission_path = base / cfg["mission"]
-        mission = yaml.safe_load(self.mission_path.read_text())
+        mission = load_yaml(self.mission_path)
         self.vehicle_path = (
             base / cfg["vehicle"] if "vehicle" in cfg else self.mission_path.parent / mission["vehicle"]
         )
@@ -180,10 +177,11 @@ class HilRunner:
 
         # Forward kinematics of our own (URDF + vehicle file, numpy): an independent check of the
         # object pose the daemon computes with KDL.
-        self.arm = ArmKinematics.from_vehicle_yaml(self.vehicle_path)
+        vehicle_file = read_vehicle_file(self.vehicle_path)  # read once, for both
+        self.arm = ArmKinematics.from_vehicle_file(vehicle_file)
         start = self.arm.start_pose
         self.vehicle = VehicleDynamics(
-            DynamicsParameters.from_yaml(self.vehicle_path), position=start[:3, 3], rotation=start[:3, :3]
+            DynamicsParameters.from_vehicle_file(vehicle_file), position=start[:3, 3], rotation=start[:3, :3]
         )
         self.q0 = self.arm.q0.copy()
 

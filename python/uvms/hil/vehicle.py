@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
+
+from .vehicle_file import VehicleFile, read_vehicle_file, rpy_to_rot  # noqa: F401 - rpy_to_rot is part of this module's API
 
 
 def _cross(a, b) -> np.ndarray:
@@ -62,21 +63,6 @@ def rot_to_quat(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
-def rpy_to_rot(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = (
-        np.cos(roll),
-        np.sin(roll),
-        np.cos(pitch),
-        np.sin(pitch),
-        np.cos(yaw),
-        np.sin(yaw),
-    )
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1.0]])
-    Ry = np.array([[cp, 0, sp], [0, 1.0, 0], [-sp, 0, cp]])
-    Rx = np.array([[1.0, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return Rz @ Ry @ Rx
-
-
 @dataclass
 class Thruster:
     name: str
@@ -108,54 +94,28 @@ class DynamicsParameters:
 
     @staticmethod
     def from_yaml(path: str | Path) -> DynamicsParameters:
-        path = Path(path)
-        doc = yaml.safe_load(path.read_text())
-        if not isinstance(doc, dict) or "dynamics" not in doc:
-            raise ValueError(f"{path}: dynamics: missing (needed by the HIL vehicle simulator)")
-        d = doc["dynamics"]
+        """Sections dynamics and thrusters of a vehicle file (read and checked by vehicle_file)."""
+        return DynamicsParameters.from_vehicle_file(read_vehicle_file(path))
 
-        def vec(key: str, n: int) -> np.ndarray:
-            if key not in d:
-                raise ValueError(f"{path}: dynamics.{key}: missing")
-            v = np.asarray(d[key], dtype=float)
-            if v.shape != (n,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"{path}: dynamics.{key}: must be {n} finite numbers")
-            return v
-
-        inertia = np.asarray(d.get("inertia"), dtype=float)
-        if inertia.shape != (3, 3):
-            raise ValueError(f"{path}: dynamics.inertia: must be a 3x3 matrix")
-        thrusters = []
-        for i, t in enumerate(doc.get("thrusters") or []):
-            c = t.get("curve") or {}
-            sp = np.asarray(c.get("speed", []), dtype=float)
-            th = np.asarray(c.get("thrust", []), dtype=float)
-            if sp.size < 2 or sp.shape != th.shape or np.any(np.diff(sp) <= 0):
-                raise ValueError(f"{path}: thrusters[{i}].curve: speed must increase, same size as thrust")
-            dvec = np.asarray(t["direction"], dtype=float)
-            thrusters.append(
-                Thruster(
-                    name=str(t["name"]),
-                    position=np.asarray(t["position"], dtype=float),
-                    direction=dvec / np.linalg.norm(dvec),
-                    curve_speed=sp,
-                    curve_thrust=th,
-                    time_constant=float(t.get("time_constant", 0.0)),
-                )
-            )
-        mass = float(d["mass"])
-        if not mass > 0:
-            raise ValueError(f"{path}: dynamics.mass: must be > 0")
+    @staticmethod
+    def from_vehicle_file(vf: VehicleFile) -> DynamicsParameters:
+        d = vf.dynamics
+        if d is None:
+            vf.fail("dynamics", "missing (needed by the HIL vehicle simulator)")
+        thrusters = [
+            Thruster(t.name, t.position, t.direction, t.curve_speed, t.curve_thrust, t.time_constant)
+            for t in vf.thrusters
+        ]
         return DynamicsParameters(
-            mass=mass,
-            inertia=inertia,
-            added_mass=vec("added_mass", 6),
-            linear_damping=vec("linear_damping", 6),
-            quadratic_damping=vec("quadratic_damping", 6),
-            weight=float(d["weight"]),
-            buoyancy=float(d["buoyancy"]),
-            r_g=vec("centre_of_gravity", 3),
-            r_b=vec("centre_of_buoyancy", 3),
+            mass=d.mass,
+            inertia=d.inertia,
+            added_mass=d.added_mass,
+            linear_damping=d.linear_damping,
+            quadratic_damping=d.quadratic_damping,
+            weight=d.weight,
+            buoyancy=d.buoyancy,
+            r_g=d.centre_of_gravity,
+            r_b=d.centre_of_buoyancy,
             thrusters=thrusters,
         )
 

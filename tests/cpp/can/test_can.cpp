@@ -216,9 +216,9 @@ TEST(SocketCan, RealInterfaceOrCleanFailure) {
     EXPECT_EQ(a->send(x), Status::Ok);
     EXPECT_EQ(c.count(), 0u);
   }
-  ASSERT_TRUE(receiveWithin(*b, r, 1000));
+  ASSERT_TRUE(receiveWithin(*b, r, 10000));
   EXPECT_TRUE(sameFrame(r, f));
-  ASSERT_TRUE(receiveWithin(*b, r, 1000));
+  ASSERT_TRUE(receiveWithin(*b, r, 10000));
   EXPECT_TRUE(sameFrame(r, x));
   EXPECT_FALSE(a->receive(r)) << "raw sockets do not receive their own frames by default";
   EXPECT_EQ(b->counters().rx_frames, 2u);
@@ -247,7 +247,7 @@ TEST(SocketCan, RealInterfaceOrCleanFailure) {
   df.data[0] = 5;
   ASSERT_EQ(::write(raw, &df, sizeof(df)), static_cast<ssize_t>(sizeof(df)));
   ::close(raw);
-  ASSERT_TRUE(receiveWithin(*b, r, 1000));
+  ASSERT_TRUE(receiveWithin(*b, r, 10000));
   EXPECT_TRUE(sameFrame(r, after)) << "the error frame must be skipped, not returned";
   EXPECT_EQ(b->counters().error_frames, 1u);
   EXPECT_EQ(b->counters().last_error_class, static_cast<std::uint32_t>(CAN_ERR_CRTL));
@@ -274,16 +274,15 @@ TEST(UdpmcLive, DeliversFramesButNotOwnOnes) {
       NETNS_CHECK(a->send(rtr) == Status::Ok);
       NETNS_CHECK(c.count() == 0u);
     }
-    NETNS_CHECK(receiveWithin(*b, r, 1000) && sameFrame(r, f));
-    NETNS_CHECK(receiveWithin(*b, r, 1000) && sameFrame(r, x));
-    NETNS_CHECK(receiveWithin(*b, r, 1000) && sameFrame(r, rtr));
+    NETNS_CHECK(receiveWithin(*b, r, 10000) && sameFrame(r, f));
+    NETNS_CHECK(receiveWithin(*b, r, 10000) && sameFrame(r, x));
+    NETNS_CHECK(receiveWithin(*b, r, 10000) && sameFrame(r, rtr));
     ::usleep(20000);
     NETNS_CHECK(!a->receive(r));  // own datagrams are filtered
     {
       uvms::testing::AllocationCounter c;
       NETNS_CHECK(b->send(f) == Status::Ok);
-      ::usleep(20000);
-      NETNS_CHECK(a->receive(r) && sameFrame(r, f));
+      NETNS_CHECK(receiveWithin(*a, r, 10000) && sameFrame(r, f));
       NETNS_CHECK(c.count() == 0u);
     }
     NETNS_CHECK(a->counters().tx_frames == 3u && a->counters().rx_frames == 1u);
@@ -306,7 +305,7 @@ TEST(UdpmcLive, CountsMalformedErrorFramesAndOverruns) {
     const std::size_t m = udpmc::encode(makeFrame(0x100, {1, 2}), 0.0, buf, sizeof(buf));
     NETNS_CHECK(rawSend("239.74.163.2", 43114, buf, m) > 0);
     Frame r;
-    NETNS_CHECK(receiveWithin(*b, r, 1000) && r.id == 0x100u);
+    NETNS_CHECK(receiveWithin(*b, r, 10000) && r.id == 0x100u);
     NETNS_CHECK(b->counters().rx_malformed == 1u);
     NETNS_CHECK(b->counters().error_frames == 1u);
     NETNS_CHECK(b->counters().last_error_class == 0x020u);
@@ -327,7 +326,7 @@ TEST(UdpmcLive, CountsMalformedErrorFramesAndOverruns) {
                  static_cast<unsigned long long>(a->counters().tx_dropped));
     // The kernel reports drops with the next datagram it queues: send one more after draining.
     NETNS_CHECK(a->send(makeFrame(0x201, {})) == Status::Ok);
-    NETNS_CHECK(receiveWithin(*b, r, 1000) && r.id == 0x201u);
+    NETNS_CHECK(receiveWithin(*b, r, 10000) && r.id == 0x201u);
     ++got;
     std::fprintf(stderr, "after one more: received %llu overruns %llu\n",
                  static_cast<unsigned long long>(got),
@@ -419,7 +418,7 @@ bus.shutdown()
     NETNS_CHECK(bus->counters().rx_malformed == 0u);
     NETNS_CHECK(bus->send(makeFrame(0x0FF, {})) == Status::Ok);
     int status = 0;
-    for (int i = 0; i < 200; ++i) {
+    for (int i = 0; i < 3000; ++i) {
       if (::waitpid(child, &status, WNOHANG) == child) {
         reaper.pid = 0;
         return WIFEXITED(status) ? WEXITSTATUS(status) : 3;

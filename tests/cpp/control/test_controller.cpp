@@ -292,6 +292,17 @@ TEST_F(ConfigErrors, VehicleAndStart) {
   expectError([](YAML::Node& r) { r["start"]["q"] = YAML::Load("[0, 9, 0, 0, 0, 0, 0]"); }, "start",
               "outside its limits");
 }
+TEST_F(ConfigErrors, AbsurdGoalsAndGains) {
+  expectError([](YAML::Node& r) { r["goal"]["position"][0] = 1e300; }, "goal.position[0]", "absurd value");
+  expectError([](YAML::Node& r) { r["goal"]["position"][1] = 5e5; }, "goal.position[1]",
+              "must be in [-100000, 100000]");
+  expectError([](YAML::Node& r) { r["goal"]["rpy_deg"][0] = 1e4; }, "goal.rpy_deg[0]",
+              "must be in [-360, 360]");
+  expectError([](YAML::Node& r) { r["goal"]["position"][2] = ".inf"; }, "goal.position[2]", "must be finite");
+  expectError([](YAML::Node& r) { r["tasks"][0]["gain"] = 1e200; }, "tasks[0].gain", "absurd value");
+  expectError([](YAML::Node& r) { r["tasks"][0]["gain"] = ".inf"; }, "tasks[0].gain", "must be finite");
+  expectError([](YAML::Node& r) { r["solver"]["weight"] = "-.inf"; }, "solver.weight", "must be finite");
+}
 
 }  // namespace
 }  // namespace uvms::testing

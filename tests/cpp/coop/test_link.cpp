@@ -176,7 +176,7 @@ TEST(CoopLink, UdpmInsidePrivateNetworkNamespace) {
         eb.packProposal(prop(2, seq));
         la.send(ea.twistChannel().c_str(), ea.proposalBytes(), ea.proposalSize(), 0.0);
         lb.send(eb.twistChannel().c_str(), eb.proposalBytes(), eb.proposalSize(), 0.0);
-        for (int k = 0; k < 200 && (ea.freshProposals(seq) < 1 || eb.freshProposals(seq) < 1); ++k) {
+        for (int k = 0; k < 10000 && (ea.freshProposals(seq) < 1 || eb.freshProposals(seq) < 1); ++k) {
           la.receive(0.0, sa);
           lb.receive(0.0, sb);
           usleep(1000);

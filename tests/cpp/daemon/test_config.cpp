@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <functional>
 #include <regex>
+#include <sstream>
 #include <string>
 
 #include "support/temp_path.hpp"
@@ -64,7 +66,7 @@ TEST(DaemonConfig, CheckConfigurationLoadsMissionAndVehicle) {
 
 TEST(DaemonConfig, ErrorsNameKeyAndProblem) {
   expectError("rate_hz: 100", "rate_hz: -5", "loop.rate_hz", "must be > 0");
-  expectError("rate_hz: 100", "rate_hz: fast", "loop.rate_hz", "must be a number");
+  expectError("rate_hz: 100", "rate_hz: fast", "loop.rate_hz", "expected a number");
   expectError("rate_hz: 100", "rate_hz: 100\n  rate: 5", "loop.rate", "unknown key");
   expectError("agent_id: 0", "agent_id: 0\nfoo: 1", "foo", "unknown key");
   expectError("mode: monotonic", "mode: sundial", "clock.mode", "must be 'monotonic' or 'lockstep'");
@@ -109,7 +111,7 @@ TEST(DaemonConfig, Partners) {
   bad("partners:\n  - {agent_id: 1, channel: UVMS_STATE}\n", "partners[0].channel",
       "is our own state channel");
   bad("partners:\n  - {agent_id: 1, channel: A, range: 3}\n", "partners[0].range", "unknown key");
-  bad("partners: 3\n", "partners", "must be a list");
+  bad("partners: 3\n", "partners", "expected a list");
 }
 
 TEST(DaemonConfig, MissingSectionsAndBadFiles) {
@@ -144,4 +146,71 @@ TEST(DaemonConfig, MissingSectionsAndBadFiles) {
               std::string::npos)
         << e.what();
   }
+}
+
+namespace {
+std::string readFile(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+// The shipped single-vehicle set written to scratch files, the vehicle file edited; returns the uvmsd
+// configuration to check.
+std::string hostileSet(const std::string& tag, const std::function<std::string(std::string)>& editVehicle,
+                       const std::function<std::string(std::string)>& editMission = nullptr) {
+  const std::string vehicle = uvms::testing::tempPath(tag + "_vehicle.yaml");
+  const std::string mission = uvms::testing::tempPath(tag + "_mission.yaml");
+  const std::string daemon = uvms::testing::tempPath(tag + "_uvmsd.yaml");
+  std::string v = std::regex_replace(readFile(kConfig + "/vehicle_single.yaml"),
+                                     std::regex("urdf: arm7.urdf"), "urdf: " + kConfig + "/arm7.urdf");
+  std::ofstream(vehicle) << editVehicle(v);
+  std::string m = std::regex_replace(readFile(kConfig + "/mission_single.yaml"),
+                                     std::regex("vehicle: vehicle_single.yaml"), "vehicle: " + vehicle);
+  std::ofstream(mission) << (editMission ? editMission(m) : m);
+  std::ofstream(daemon) << std::regex_replace(shipped(), std::regex("mission: mission_single.yaml"),
+                                              "mission: " + mission);
+  return daemon;
+}
+std::string checkError(const std::string& daemon) {
+  try {
+    checkConfiguration(daemon);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "<accepted>";
+}
+}  // namespace
+
+TEST(DaemonConfig, CheckConfigurationRejectsHostileFilesNamingFileAndKey) {
+  // An empty thruster list used to crash (SVD of a 6 x 0 matrix); a start at 1e308 and a goal at 1e300
+  // used to pass.
+  const auto same = [](std::string s) { return s; };
+  EXPECT_EQ(checkError(hostileSet("same", same)), "<accepted>");
+  std::string m = checkError(hostileSet(
+      "empty", [](std::string s) { return s.substr(0, s.find("thrusters:")) + "thrusters: []\n"; }));
+  EXPECT_NE(m.find("_vehicle.yaml: thrusters: must not be empty"), std::string::npos) << m;
+  m = checkError(hostileSet("start", [](std::string s) {
+    return std::regex_replace(s, std::regex("position: \\[-1\\.5139790830491024,"), "position: [1e308,");
+  }));
+  EXPECT_NE(m.find("_vehicle.yaml: start.position[0]: absurd value 1e+308"), std::string::npos) << m;
+  m = checkError(hostileSet("goal", same, [](std::string s) {
+    return std::regex_replace(s, std::regex("position: \\[8\\.0, 5\\.0, 1\\.0\\]"),
+                              "position: [1e300, 5, 1]");
+  }));
+  EXPECT_NE(m.find("_mission.yaml: goal.position[0]: absurd value 1e+300"), std::string::npos) << m;
+  m = checkError(hostileSet("dup", [](std::string s) {
+    return std::regex_replace(s, std::regex("\n  mass: 170"), "\n  mass: 170\n  mass: 17");
+  }));
+  EXPECT_NE(m.find("_vehicle.yaml: dynamics.mass: duplicate key (lines 31 and 32)"), std::string::npos) << m;
+}
+
+TEST(DaemonConfig, DuplicateKeysAndAbsurdNumbers) {
+  expectError("rate_hz: 100", "rate_hz: 100\n  rate_hz: 200", "loop.rate_hz", "duplicate key");
+  expectError("\nclock:\n", "\nagent_id: 3\nclock:\n", "agent_id", "duplicate key");
+  expectError("position_gain: 0.5", "position_gain: 1e300", "hold.position_gain", "absurd value");
+  expectError("position_gain: 0.5", "position_gain: .inf", "hold.position_gain", "must be finite");
+  expectError("max_position_m: 10000", "max_position_m: .nan", "feedback.max_position_m", "must be finite");
+  expectError("counts_per_rad: 10000,", "counts_per_rad: 1e15,", "can.arm.joints[0].counts_per_rad",
+              "absurd value");
 }

@@ -156,6 +156,73 @@ TEST(Config, ThrusterLayout) {
               "must be >= 0");
 }
 
+TEST(Config, HostileValuesAreErrorsNamingTheKey) {
+  // An empty thruster list used to reach a 6 x 0 SVD (a crash); absurd numbers used to pass.
+  expectError([](YAML::Node& n) { n["thrusters"] = YAML::Node(YAML::NodeType::Sequence); }, "thrusters",
+              "must not be empty");
+  expectError([](YAML::Node& n) { n["start"]["position"][0] = 1e308; }, "start.position[0]", "absurd value");
+  expectError([](YAML::Node& n) { n["start"]["position"][2] = 2e5; }, "start.position[2]",
+              "must be in [-100000, 100000] (got 200000)");
+  expectError([](YAML::Node& n) { n["start"]["rpy"][2] = 100.0; }, "start.rpy[2]", "must be in [-6.28");
+  expectError([](YAML::Node& n) { n["start"]["position"][1] = ".inf"; }, "start.position[1]",
+              "must be finite (got inf)");
+  expectError([](YAML::Node& n) { n["dynamics"]["mass"] = "-.inf"; }, "dynamics.mass", "must be finite");
+  expectError([](YAML::Node& n) { n["arms"][0]["mount"]["xyz"][0] = 1e4; }, "arms[0].mount.xyz[0]",
+              "must be in [-100, 100]");
+  expectError([](YAML::Node& n) { n["thrusters"][3]["position"][1] = -1e9; }, "thrusters[3].position[1]",
+              "must be in [-100, 100]");
+  expectError([](YAML::Node& n) { n["arms"][0]["q0"][2] = 1e12; }, "arms[0].q0[2]", "absurd value");
+  expectError([](YAML::Node& n) { n["cameras"][0]["half_fov"] = ".nan"; }, "cameras[0].half_fov",
+              "must be finite");
+}
+
+TEST(Config, DuplicateKeysAreErrors) {
+  const std::string text = YAML::Dump(shipped("vehicle_single.yaml"));
+  auto error = [](const std::string& yaml) {
+    try {
+      UvmsModel::fromYamlString(yaml, "dup.yaml", kConfigDir);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("<no exception>");
+  };
+  EXPECT_EQ(error(text + "\nname: again\n").rfind("dup.yaml: name: duplicate key (lines ", 0), 0u)
+      << error(text + "\nname: again\n");
+  const std::string nested = "arms:\n  - name: a\n    name: b\n    urdf: arm7.urdf\n";
+  EXPECT_EQ(error(nested), "dup.yaml: arms[0].name: duplicate key (lines 2 and 3)");
+  EXPECT_NE(
+      error("start: {position: [0, 0, 0], position: [1, 1, 1]}\n").find("start.position: duplicate key"),
+      std::string::npos);
+  // Deep nesting and alias expansion are bounded (errors, no crash and no long wait).
+  EXPECT_NE(error(std::string(100, '[') + std::string(100, ']')).find("dup.yaml: "), std::string::npos);
+  EXPECT_NE(error(std::string(100000, '[') + std::string(100000, ']')).find("dup.yaml: "), std::string::npos);
+  std::string bomb = "a0: &a0 [x, x, x, x, x, x, x, x, x, x]\n";
+  for (int i = 1; i < 9; ++i) {
+    const std::string p = "*a" + std::to_string(i - 1);
+    bomb += "a" + std::to_string(i) + ": &a" + std::to_string(i) + " [" + p + ", " + p + ", " + p + ", " + p +
+            ", " + p + ", " + p + ", " + p + ", " + p + ", " + p + ", " + p + "]\n";
+  }
+  EXPECT_NE(error(bomb).find("document too large"), std::string::npos) << error(bomb);
+}
+
+TEST(Config, OneSchemaForTheWholeFile) {
+  // The velocity_controller section documented by the vehicle layer is part of the vehicle file.
+  YAML::Node n = shipped("vehicle_single.yaml");
+  n["velocity_controller"] = YAML::Load("{bandwidth: 1.5, max_dt: 0.2}");
+  EXPECT_EQ(errorOf(n), "<no exception>");
+  expectError([](YAML::Node& v) { v["velocity_controller"] = YAML::Load("{bandwith: 1.5}"); },
+              "velocity_controller.bandwith", "unknown key");
+  const UvmsModel m = UvmsModel::fromYamlString(YAML::Dump(n), "vc.yaml", kConfigDir);
+  ASSERT_TRUE(m.spec().velocity_controller.has_value());
+  EXPECT_DOUBLE_EQ(*m.spec().velocity_controller->bandwidth, 1.5);
+  EXPECT_EQ(m.spec().thrusters.size(), 8u);
+  // The model needs arms; the schema alone does not.
+  YAML::Node k = shipped("vehicle_single.yaml");
+  k.remove("arms");
+  EXPECT_EQ(loadVehicleSpecString(YAML::Dump(k), "k.yaml", kConfigDir).arms.size(), 0u);
+  expectError([](YAML::Node& v) { v.remove("arms"); }, "arms", "missing required key");
+}
+
 TEST(Config, DualArmMustDescribeOneRigidObject) {
   expectError([](YAML::Node& n) { n["arms"][1]["tool"]["xyz"][0] = 0.01; }, "arms",
               "the object frame through arm 'a' and through arm 'b' differ by", "vehicle_dual.yaml");

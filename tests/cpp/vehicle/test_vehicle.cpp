@@ -41,6 +41,10 @@ dynamics:
   added_mass: [10, 20, 30, 1, 2, 3]
   linear_damping: [10, 20, 30, 1, 2, 3]
   quadratic_damping: [100, 200, 300, 10, 20, 30]
+  weight: 981
+  buoyancy: 990
+  centre_of_gravity: [0, 0, 0.1]
+  centre_of_buoyancy: [0, 0, 0]
 thrusters:
   - name: t0
     position: [0.5, 0.0, 0.0]
@@ -75,7 +79,7 @@ TEST(VehicleConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_EQ(loadError(kMinimal), "no error");
   std::string y = kMinimal;
   EXPECT_EQ(loadError(y.replace(y.find("mass: 100"), 9, "mass: -1")),
-            "test.yaml: dynamics.mass: must be > 0");
+            "test.yaml: dynamics.mass: must be > 0 (got -1)");
   y = kMinimal;
   EXPECT_EQ(loadError(y.replace(y.find("[-40, 0, 50]"), 12, "[-40, 1, 50]")),
             "test.yaml: thrusters[0].curve.thrust: thrust at speed 0 must be 0");
@@ -98,7 +102,23 @@ TEST(VehicleConfig, ErrorsNameFileKeyAndProblem) {
             "test.yaml: velocity_controller.ki[5]: must be >= 0 and finite, got -6.000000");
   EXPECT_EQ(loadError(y + "velocity_controller: {bandwidth: 0}\n"),
             "test.yaml: velocity_controller.bandwidth: must be > 0 rad/s");
-  EXPECT_EQ(loadError("dynamics: {}\n"), "test.yaml: thrusters: missing");
+  // Both sections are required here (the model alone does without them).
+  EXPECT_EQ(loadError(y.substr(0, y.find("thrusters:"))),
+            "test.yaml: thrusters: missing required section (the thruster layout of the vehicle controller)");
+  EXPECT_EQ(loadError(y.substr(y.find("thrusters:"))),
+            "test.yaml: dynamics: missing required section (masses and damping of the controller)");
+  EXPECT_EQ(loadError("dynamics: {}\n"), "test.yaml: dynamics.mass: missing required key (a number)");
+  // Duplicate keys, absurd and non-finite numbers, an empty layout (one reader for every file).
+  EXPECT_EQ(loadError(y + "thrusters: []\n").rfind("test.yaml: thrusters: duplicate key", 0), 0u)
+      << loadError(y + "thrusters: []\n");
+  EXPECT_EQ(loadError(y.substr(0, y.find("thrusters:")) + "thrusters: []\n"),
+            "test.yaml: thrusters: must not be empty (omit the section for a vehicle without thrusters)");
+  EXPECT_EQ(loadError(std::string(y).replace(y.find("mass: 100"), 9, "mass: 1e300")),
+            "test.yaml: dynamics.mass: absurd value 1e+300 (every number must be within +-1e+09)");
+  EXPECT_EQ(loadError(std::string(y).replace(y.find("mass: 100"), 9, "mass: .inf")),
+            "test.yaml: dynamics.mass: must be finite (got inf)");
+  EXPECT_EQ(loadError(std::string(y).replace(y.find("[0.5, 0.0, 0.0]"), 15, "[500, 0.0, 0.0]")),
+            "test.yaml: thrusters[0].position[0]: must be in [-100, 100] (got 500)");
   EXPECT_NE(loadError("thrusters: [\n").find("test.yaml: YAML syntax error"), std::string::npos);
   try {
     loadVehicleActuation("/nonexistent/vehicle.yaml");

@@ -1,6 +1,7 @@
 // Elementary SO(3) / twist operators of algorithm.md section 1.4. Everything is allocation-free and
 // noexcept; twists are [linear; angular].
 #pragma once
+#include "uvms/core/transform.hpp"
 #include "uvms/core/types.hpp"
 
 namespace uvms {
@@ -46,10 +47,7 @@ void saturate(VectorRef x, double s) noexcept;
 Vector3 saturated(const Vector3& x, double s) noexcept;
 Vector6 saturated(const Vector6& x, double s) noexcept;
 
-// Homogeneous-transform helpers. Roll-pitch-yaw in the URDF convention R = Rz(yaw) Ry(pitch) Rx(roll).
-Matrix3 rpyToRotation(double roll, double pitch, double yaw) noexcept;
-Vector3 rotationToRpy(const Matrix3& R) noexcept;  // inverse of rpyToRotation, pitch in [-pi/2, pi/2]
-Isometry makeTransform(const Vector3& xyz, const Vector3& rpy) noexcept;
+// rpyToRotation, rotationToRpy and makeTransform: uvms/core/transform.hpp (configuration readers use them).
 
 // Cartesian error that brings frame a onto frame b: [b.p - a.p; versorLemma(a.R, b.R)] (world comps).
 Vector6 cartesianError(const Isometry& a, const Isometry& b) noexcept;

@@ -11,6 +11,7 @@
 
 #include "uvms/core/status.hpp"
 #include "uvms/core/types.hpp"
+#include "uvms/core/vehicle_spec.hpp"
 
 namespace uvms {
 
@@ -32,49 +33,22 @@ struct ArmModel {
   std::vector<Isometry> seg_tip;
 };
 
-struct CameraModel {
-  std::string name;
-  Isometry vTc = Isometry::Identity();  // z axis = optical axis
-  double half_fov = 0.0;                // [rad], half of the (narrowest) field of view
-};
-
-// Rigid-body parameters for the dynamic (HIL) simulator and the vehicle controller (issue 5). Kept
-// as validated plain data; the kinematic layer does not use them. SI units, body frame <v> (x fwd,
-// z down), [linear; angular] order for 6-vectors.
-struct VehicleDynamics {
-  double mass = 0.0;                             // [kg] rigid-body mass incl. arms
-  Matrix3 inertia = Matrix3::Zero();             // [kg m^2] about the centre of gravity, on <v>
-  Vector6 added_mass = Vector6::Zero();          // [kg, kg m^2] diagonal of M_A (positive)
-  Vector6 linear_damping = Vector6::Zero();      // [N s/m, N m s/rad] diagonal, positive
-  Vector6 quadratic_damping = Vector6::Zero();   // [N s^2/m^2, N m s^2/rad^2] diagonal, positive
-  double weight = 0.0;                           // [N]
-  double buoyancy = 0.0;                         // [N]
-  Vector3 centre_of_gravity = Vector3::Zero();   // [m] on <v>
-  Vector3 centre_of_buoyancy = Vector3::Zero();  // [m] on <v>
-  double water_density = 1025.0;                 // [kg/m^3]
-};
-
-struct ThrusterModel {
-  std::string name;
-  Vector3 position = Vector3::Zero();    // [m] on <v>
-  Vector3 direction = Vector3::UnitX();  // unit thrust direction for positive thrust, on <v>
-  double max_thrust_forward = 0.0;       // [N] > 0
-  double max_thrust_reverse = 0.0;       // [N] > 0 (magnitude)
-  // Static thrust-to-speed curve: strictly increasing speed [rad/s] (negative = reverse) and
-  // thrust [N], containing (0, 0). Interpolate linearly.
-  Vector curve_speed, curve_thrust;
-  double time_constant = 0.0;  // [s] first-order motor response
-};
+// CameraModel, VehicleDynamics and ThrusterModel are plain data of the vehicle file:
+// uvms/core/vehicle_spec.hpp.
 
 class UvmsModel {
  public:
-  // Load and validate a vehicle YAML. Relative URDF paths resolve against the YAML's directory.
-  // Throws std::invalid_argument "FILE: KEY: problem" on any error (unknown key, wrong type or size,
-  // inverted limits, URDF problems).
+  // Load and validate a vehicle YAML (schema: uvms/core/vehicle_spec.hpp). Relative URDF paths resolve
+  // against the YAML's directory. Throws std::invalid_argument "FILE: KEY: problem" on any error
+  // (unknown or duplicate key, wrong type or size, absurd number, inverted limits, URDF problems, a
+  // thruster layout that does not actuate all six axes).
   static UvmsModel fromYamlFile(const std::string& path);
   // Same from text; `source` names it in messages, `base_dir` resolves relative URDF paths.
   static UvmsModel fromYamlString(const std::string& yaml, const std::string& source,
                                   const std::string& base_dir);
+  // From an already read vehicle file: loads the URDFs and checks what needs them (q0 within the
+  // limits, the closed chain of two arms) and full actuation of the thrusters. Requires `arms`.
+  static UvmsModel fromSpec(const VehicleSpec& spec);
   // Programmatic construction (tests): validates like the loader.
   UvmsModel(std::string name, std::vector<ArmModel> arms, std::vector<CameraModel> cameras);
   UvmsModel() = default;
@@ -98,22 +72,21 @@ class UvmsModel {
   const Vector& q0() const { return q0_; }
   const Isometry& startPose() const { return start_pose_; }
 
-  bool hasDynamics() const { return has_dynamics_; }
-  const VehicleDynamics& dynamics() const { return dynamics_; }
-  const std::vector<ThrusterModel>& thrusters() const { return thrusters_; }
+  bool hasDynamics() const { return spec_.dynamics.has_value(); }
+  const VehicleDynamics& dynamics() const;  // zeros if the file has no `dynamics:` section
+  const std::vector<ThrusterModel>& thrusters() const { return spec_.thrusters; }
+  // The vehicle file this model was built from (the vehicle layer takes its actuation from it).
+  const VehicleSpec& spec() const { return spec_; }
 
  private:
   void finalise(const std::string& ctx);
-  friend struct ModelLoader;
   std::string name_, source_;
   std::vector<ArmModel> arms_;
   std::vector<CameraModel> cameras_;
   int nq_ = 0;
   Vector q0_;
   Isometry start_pose_ = Isometry::Identity();
-  bool has_dynamics_ = false;
-  VehicleDynamics dynamics_;
-  std::vector<ThrusterModel> thrusters_;
+  VehicleSpec spec_;
 };
 
 struct UvmsState {
