@@ -25,14 +25,14 @@ target_link_libraries(uvms_kdl INTERFACE ${orocos_kdl_LIBRARIES})
 
 uvms_component(core Eigen3::Eigen yaml-cpp)
 uvms_component(icat uvms_core)
-uvms_component(model uvms_core uvms_kdl urdfdom::urdfdom_model yaml-cpp)
+uvms_component(model uvms_core uvms_kdl urdfdom::urdfdom_model)
 uvms_component(tasks uvms_icat uvms_model)
 uvms_component(control uvms_tasks)
 uvms_component(sim uvms_control uvms_msgs)
 uvms_component(coop uvms_control uvms_sim uvms_msgs)
 uvms_component(can uvms_core Threads::Threads)
 uvms_component(canopen uvms_can)
-uvms_component(vehicle uvms_core yaml-cpp)
+uvms_component(vehicle uvms_core)
 uvms_component(daemon uvms_coop uvms_sim uvms_canopen uvms_vehicle uvms_msgs Threads::Threads)
 
 # The allocation monitor interposes malloc (see its header): an object library that executables (tests,
