@@ -1,10 +1,14 @@
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include <fstream>
 #include <functional>
+#include <random>
 #include <regex>
 #include <sstream>
 #include <string>
+#include <typeinfo>
+#include <vector>
 
 #include "support/temp_path.hpp"
 #include "uvms/daemon/config.hpp"
@@ -213,4 +217,82 @@ TEST(DaemonConfig, DuplicateKeysAndAbsurdNumbers) {
   expectError("max_position_m: 10000", "max_position_m: .nan", "feedback.max_position_m", "must be finite");
   expectError("counts_per_rad: 10000,", "counts_per_rad: 1e15,", "can.arm.joints[0].counts_per_rad",
               "absurd value");
+}
+
+// Random mutations of the shipped vehicle, mission and uvmsd files (deterministic seed, bounded): every
+// one is either accepted or a std::invalid_argument whose message starts with the file it names; nothing
+// crashes and nothing else escapes.
+TEST(DaemonConfig, MutatedConfigurationsAreAcceptedOrRejectedCleanly) {
+  const std::string tag = "mut";
+  const std::string paths[3] = {uvms::testing::tempPath(tag + "_vehicle.yaml"),
+                                uvms::testing::tempPath(tag + "_mission.yaml"),
+                                uvms::testing::tempPath(tag + "_uvmsd.yaml")};
+  const std::string texts[3] = {
+      std::regex_replace(readFile(kConfig + "/vehicle_single.yaml"), std::regex("urdf: arm7.urdf"),
+                         "urdf: " + kConfig + "/arm7.urdf"),
+      std::regex_replace(readFile(kConfig + "/mission_single.yaml"),
+                         std::regex("vehicle: vehicle_single.yaml"), "vehicle: " + paths[0]),
+      std::regex_replace(shipped(), std::regex("mission: mission_single.yaml"), "mission: " + paths[1])};
+  const char* values[] = {"-1",
+                          "0",
+                          "1",
+                          "2",
+                          "1e308",
+                          "-1e308",
+                          "1e-300",
+                          "x",
+                          "''",
+                          "[]",
+                          "{}",
+                          "~",
+                          "[0, 0, 0]",
+                          "[1e9, 1e9]",
+                          "[[1]]",
+                          "true",
+                          "7",
+                          "4e4",
+                          "-32769",
+                          ".nan",
+                          "-.inf",
+                          "{a: 1}",
+                          "[[0, 0, 0], [0, 0, 0]]"};
+  std::mt19937 rng(2026);
+  int accepted = 0, rejected = 0;
+  for (int it = 0; it < 150; ++it) {
+    const int f = int(rng() % 3);
+    YAML::Node doc = YAML::Load(texts[f]);
+    for (int m = 0, n_mut = 1 + int(rng() % 2); m < n_mut; ++m) {
+      std::vector<YAML::Node> nodes;  // every node below the root, as handles into doc
+      std::function<void(YAML::Node)> walk = [&](YAML::Node n) {
+        if (n.IsMap())
+          for (auto kv : n) {
+            nodes.push_back(kv.second);
+            walk(kv.second);
+          }
+        else if (n.IsSequence())
+          for (std::size_t i = 0; i < n.size(); ++i) {
+            nodes.push_back(n[i]);
+            walk(n[i]);
+          }
+      };
+      walk(doc);
+      YAML::Node target = nodes[rng() % nodes.size()];
+      target = YAML::Load(values[rng() % (sizeof(values) / sizeof(values[0]))]);
+    }
+    for (int k = 0; k < 3; ++k) std::ofstream(paths[k]) << (k == f ? YAML::Dump(doc) : texts[k]);
+    try {
+      checkConfiguration(paths[2]);
+      ++accepted;
+    } catch (const std::invalid_argument& e) {
+      ++rejected;
+      const std::string m = e.what();
+      EXPECT_TRUE(m.rfind(paths[0] + ": ", 0) == 0 || m.rfind(paths[1] + ": ", 0) == 0 ||
+                  m.rfind(paths[2] + ": ", 0) == 0)
+          << "mutation " << it << ": " << m;
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "mutation " << it << " of file " << f << ": " << typeid(e).name() << ": " << e.what();
+    }
+  }
+  EXPECT_GT(rejected, 75) << "most random mutations are errors";
+  std::printf("mutations: %d accepted, %d rejected\n", accepted, rejected);
 }
