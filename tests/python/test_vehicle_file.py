@@ -58,6 +58,14 @@ EDITS = [
         "max_thrust_forward: 5150",
         "thrusters[0].curve.thrust: does not reach",
     ),
+    (r"time_constant: 0\.1", "time_constant: -0.1", "thrusters[0].time_constant: must be >= 0 (got -0.1)"),
+    (
+        r"added_mass: \[16\.365,",
+        "added_mass: [-16.365,",
+        "dynamics.added_mass[0]: must be >= 0 (got -16.365)",
+    ),
+    (r"half_fov: 0\.52", "half_fov: 1.6", "cameras[0].half_fov: must be < pi/2 rad"),
+    (r"q0: \[0\.0, 0\.9,", "q0: [0.0, 1e10,", "arms[0].q0[1]: absurd value"),
 ]
 
 

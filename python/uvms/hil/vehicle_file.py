@@ -146,6 +146,12 @@ class _Map:
             return np.asarray(default, dtype=float)
         return self.numbers(k, v, n, bound)
 
+    def non_negative(self, k: str, default: float | None = None) -> float:
+        v = self.number(k, default)
+        if not v >= 0:
+            self.fail(k, f"must be >= 0 (got {v:g})")
+        return v
+
     def string(self, k: str, default: str | None = None) -> str:
         v = self._get(k, default is None, "a string")
         if v is None:
@@ -275,7 +281,7 @@ def _dynamics(d: _Map) -> DynamicsSpec:
     def non_negative6(k: str) -> np.ndarray:
         v = d.vector(k, 6)
         for i, x in enumerate(v):
-            if x < 0:
+            if not x >= 0:
                 d.fail(f"{k}[{i}]", f"must be >= 0 (got {x:g})")
         return v
 
@@ -302,7 +308,7 @@ def _thruster(t: _Map) -> ThrusterSpec:
     if not np.linalg.norm(direction) > 1e-9:
         t.fail("direction", "must be non-zero")
     fwd, rev = t.positive("max_thrust_forward"), t.positive("max_thrust_reverse")
-    tc = t.number("time_constant", 0.0, lo=0.0)
+    tc = t.non_negative("time_constant", 0.0)
     c = t.child("curve")
     speed = c.vector("speed")
     thrust = c.vector("thrust", len(speed))
