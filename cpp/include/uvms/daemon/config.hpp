@@ -1,6 +1,7 @@
-// uvmsd configuration (YAML; config/uvmsd_single.yaml documents every key). Loading validates every key
-// and throws std::invalid_argument "FILE: KEY: problem" (unknown keys included). Referenced files
-// (mission, vehicle actuation) resolve relative to the configuration file's directory.
+// uvmsd configuration (YAML; config/uvmsd_single.yaml documents every key), read by the core reader
+// (uvms/core/config_map.hpp: duplicate keys, non-finite and absurd numbers are errors too). Loading
+// validates every key and throws std::invalid_argument "FILE: KEY: problem" (unknown keys included).
+// Referenced files (mission, vehicle actuation) resolve relative to the configuration file's directory.
 #pragma once
 #include <cstdint>
 #include <string>
