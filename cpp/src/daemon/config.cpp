@@ -1,9 +1,6 @@
+// uvmsd configuration through the core reader (uvms/core/config_map.hpp; every key of
+// config/uvmsd_single.yaml documented there).
 #include "uvms/daemon/config.hpp"
-
-#include "uvms/coop/grasp.hpp"
-#include "uvms/model/lie.hpp"
-
-#include <yaml-cpp/yaml.h>
 
 #include <cctype>
 #include <cmath>
@@ -13,461 +10,380 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "uvms/core/config_map.hpp"
+#include "uvms/coop/grasp.hpp"
+
 namespace uvms::daemon {
 namespace {
 
-struct Reader {
-  std::string source;
-  std::string base_dir;
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
 
-  [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
-    throw std::invalid_argument(source + ": " + key + ": " + problem);
-  }
-  void allowOnly(const YAML::Node& n, const std::string& ctx, const std::set<std::string>& keys) const {
-    if (!n.IsMap()) fail(ctx.empty() ? "(top level)" : ctx, "must be a mapping");
-    for (const auto& kv : n) {
-      const std::string k = kv.first.as<std::string>();
-      if (!keys.count(k)) {
-        std::string allowed;
-        for (const auto& a : keys) allowed += (allowed.empty() ? "" : ", ") + a;
-        fail(ctx.empty() ? k : ctx + "." + k, "unknown key (allowed: " + allowed + ")");
-      }
-    }
-  }
-  static std::string join(const std::string& ctx, const std::string& k) {
-    return ctx.empty() ? k : ctx + "." + k;
-  }
+int intIn(ConfigMap& m, const std::string& key, int def, int lo, int hi) {
+  const int v = m.getInt(key, def);
+  m.checkRange(key, v, lo, hi);
+  return v;
+}
+double positive(ConfigMap& m, const std::string& key, double def) {
+  const double v = m.getDouble(key, def);
+  m.checkPositive(key, v);
+  return v;
+}
+double nonNegative(ConfigMap& m, const std::string& key, double def) {
+  const double v = m.getDouble(key, def);
+  m.checkNonNegative(key, v);
+  return v;
+}
+std::string nonEmpty(ConfigMap& m, const std::string& key, const std::string& def) {
+  const std::string v = m.getString(key, def);
+  if (v.empty()) m.fail(key, "must not be empty");
+  return v;
+}
+std::string required(ConfigMap& m, const std::string& key) {
+  if (!m.has(key)) m.fail(key, "missing (required)");
+  return nonEmpty(m, key, "");
+}
+// A file named relative to the configuration's directory; it must exist.
+std::string file(ConfigMap& m, const std::string& key, const std::string& base_dir, bool is_required) {
+  if (!is_required && !m.has(key)) return "";
+  std::string v = required(m, key);
+  if (v[0] != '/') v = base_dir + "/" + v;
+  if (!std::ifstream(v)) m.fail(key, "cannot open '" + v + "'");
+  return v;
+}
 
-  double number(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    try {
-      const double v = n.as<double>();
-      if (!std::isfinite(v)) fail(key, "must be finite");
-      return v;
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number (got '" + n.Scalar() + "')");
-    }
-  }
-  double num(const YAML::Node& parent, const std::string& ctx, const std::string& k, double def) const {
-    const YAML::Node n = parent[k];
-    return n ? number(n, join(ctx, k)) : def;
-  }
-  double positive(const YAML::Node& parent, const std::string& ctx, const std::string& k, double def) const {
-    const double v = num(parent, ctx, k, def);
-    if (!(v > 0.0)) fail(join(ctx, k), "must be > 0 (got " + fmt(v) + ")");
-    return v;
-  }
-  double nonNegative(const YAML::Node& parent, const std::string& ctx, const std::string& k,
-                     double def) const {
-    const double v = num(parent, ctx, k, def);
-    if (v < 0.0) fail(join(ctx, k), "must be >= 0 (got " + fmt(v) + ")");
-    return v;
-  }
-  int integer(const YAML::Node& parent, const std::string& ctx, const std::string& k, int def, int lo,
-              int hi) const {
-    const YAML::Node n = parent[k];
-    if (!n) return def;
-    const std::string key = join(ctx, k);
-    if (!n.IsScalar()) fail(key, "must be an integer");
-    long v = 0;
-    try {
-      v = n.as<long>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be an integer (got '" + n.Scalar() + "')");
-    }
-    if (v < lo || v > hi)
-      fail(key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (got " +
-                    std::to_string(v) + ")");
-    return int(v);
-  }
-  bool boolean(const YAML::Node& parent, const std::string& ctx, const std::string& k, bool def) const {
-    const YAML::Node n = parent[k];
-    if (!n) return def;
-    try {
-      return n.as<bool>();
-    } catch (const YAML::Exception&) {
-      fail(join(ctx, k),
-           "must be true or false (got '" + (n.IsScalar() ? n.Scalar() : std::string("?")) + "')");
-    }
-  }
-  std::string string(const YAML::Node& parent, const std::string& ctx, const std::string& k,
-                     const std::string& def, bool required = false) const {
-    const YAML::Node n = parent[k];
-    if (!n) {
-      if (required) fail(join(ctx, k), "missing (required)");
-      return def;
-    }
-    if (!n.IsScalar()) fail(join(ctx, k), "must be a string");
-    const std::string v = n.Scalar();
-    if (v.empty()) fail(join(ctx, k), "must not be empty");
-    return v;
-  }
-  std::string file(const YAML::Node& parent, const std::string& ctx, const std::string& k,
-                   bool required) const {
-    std::string v = string(parent, ctx, k, "", required);
-    if (v.empty()) return v;
-    if (v[0] != '/') v = base_dir + "/" + v;
-    std::ifstream f(v);
-    if (!f) fail(join(ctx, k), "cannot open '" + v + "'");
-    return v;
-  }
-  static std::string fmt(double v) {
-    std::ostringstream o;
-    o << v;
-    return o.str();
-  }
-};
-
-void checkBusUrl(const Reader& r, const std::string& key, const std::string& url) {
+void checkBusUrl(const ConfigMap& m, const std::string& key, const std::string& url) {
   if (url.rfind("socketcan:", 0) == 0) {
-    if (url.size() <= 10) r.fail(key, "socketcan URL needs an interface name, e.g. socketcan:vcan0");
+    if (url.size() <= 10) m.fail(key, "socketcan URL needs an interface name, e.g. socketcan:vcan0");
     return;
   }
   if (url.rfind("udpmc:", 0) == 0) {
     const std::string rest = url.substr(6);
     const auto colon = rest.rfind(':');
     if (colon == std::string::npos || colon == 0 || colon + 1 >= rest.size())
-      r.fail(key, "udpmc URL must be udpmc:GROUP:PORT (got '" + url + "')");
+      m.fail(key, "udpmc URL must be udpmc:GROUP:PORT (got '" + url + "')");
     return;
   }
-  r.fail(key, "unknown bus URL '" + url + "' (use socketcan:IFACE or udpmc:GROUP:PORT)");
+  m.fail(key, "unknown bus URL '" + url + "' (use socketcan:IFACE or udpmc:GROUP:PORT)");
 }
 
-DriveGroupConfig readGroup(const Reader& r, const YAML::Node& n, const std::string& ctx,
-                           const std::set<std::string>& extra) {
-  std::set<std::string> keys = {"bus", "heartbeat_period_ms", "heartbeat_timeout_s"};
-  keys.insert(extra.begin(), extra.end());
-  r.allowOnly(n, ctx, keys);
-  DriveGroupConfig g;
-  g.bus = r.string(n, ctx, "bus", "", true);
-  checkBusUrl(r, ctx + ".bus", g.bus);
-  g.heartbeat_period_ms = r.integer(n, ctx, "heartbeat_period_ms", 20, 1, 65535);
-  g.heartbeat_timeout_s = r.positive(n, ctx, "heartbeat_timeout_s", 0.1);
-  if (g.heartbeat_timeout_s * 1000.0 <= g.heartbeat_period_ms)
-    r.fail(ctx + ".heartbeat_timeout_s", "must exceed heartbeat_period_ms (" +
-                                             std::to_string(g.heartbeat_period_ms) + " ms), got " +
-                                             Reader::fmt(g.heartbeat_timeout_s) + " s");
-  return g;
+DriveGroupConfig readGroup(ConfigMap& g, std::vector<std::string> keys) {
+  for (const char* k : {"bus", "heartbeat_period_ms", "heartbeat_timeout_s"}) keys.push_back(k);
+  g.checkKeys(keys);
+  DriveGroupConfig d;
+  d.bus = required(g, "bus");
+  checkBusUrl(g, "bus", d.bus);
+  d.heartbeat_period_ms = intIn(g, "heartbeat_period_ms", 20, 1, 65535);
+  d.heartbeat_timeout_s = positive(g, "heartbeat_timeout_s", 0.1);
+  if (d.heartbeat_timeout_s * 1000.0 <= d.heartbeat_period_ms)
+    g.fail("heartbeat_timeout_s", "must exceed heartbeat_period_ms (" +
+                                      std::to_string(d.heartbeat_period_ms) + " ms), got " +
+                                      fmt(d.heartbeat_timeout_s) + " s");
+  return d;
 }
 
-// Pose {position: [x, y, z] m, rpy_deg: [r, p, y]} (as the mission and scenario files write goals).
-Isometry readPose(const Reader& r, const YAML::Node& n, const std::string& ctx) {
-  r.allowOnly(n, ctx, {"position", "rpy_deg"});
-  double p[3] = {0, 0, 0}, a[3] = {0, 0, 0};
-  for (const char* k : {"position", "rpy_deg"}) {
-    const YAML::Node v = n[k];
-    if (!v) r.fail(Reader::join(ctx, k), "missing (required)");
-    if (!v.IsSequence() || v.size() != 3) r.fail(Reader::join(ctx, k), "must be a list of 3 numbers");
-    for (std::size_t i = 0; i < 3; ++i) {
-      const double x = r.number(v[i], Reader::join(ctx, k) + "[" + std::to_string(i) + "]");
-      (std::string(k) == "position" ? p : a)[i] = x;
+void readLoop(ConfigMap& n, DaemonConfig& c) {
+  n.checkKeys({"rate_hz", "realtime"});
+  c.rate_hz = positive(n, "rate_hz", 100.0);
+  if (c.rate_hz > 10000.0) n.fail("rate_hz", "must be <= 10000 (got " + fmt(c.rate_hz) + ")");
+  if (n.has("realtime")) {
+    ConfigMap rt = n.child("realtime");
+    rt.checkKeys({"sched_fifo", "priority", "lock_memory", "cpu"});
+    c.realtime.sched_fifo = rt.getBool("sched_fifo", true);
+    c.realtime.priority = intIn(rt, "priority", 80, 1, 99);
+    c.realtime.lock_memory = rt.getBool("lock_memory", true);
+    c.realtime.cpu = intIn(rt, "cpu", -1, -1, 1023);
+  }
+}
+
+void readLcm(ConfigMap& n, LcmConfig& l) {
+  n.checkKeys({"url", "status_rate_hz", "telemetry_rate_hz", "publish_tasks", "channels"});
+  l.url = nonEmpty(n, "url", l.url);
+  if (l.url.find("://") == std::string::npos)
+    n.fail("url",
+           "must be an LCM provider URL such as udpm://239.255.76.67:7667?ttl=0 (got '" + l.url + "')");
+  l.status_rate_hz = positive(n, "status_rate_hz", 10.0);
+  l.telemetry_rate_hz = nonNegative(n, "telemetry_rate_hz", 0.0);
+  l.publish_tasks = n.getBool("publish_tasks", true);
+  if (n.has("channels")) {
+    ConfigMap ch = n.child("channels");
+    LcmChannels& k = l.channels;
+    std::pair<const char*, std::string*> names[] = {
+        {"supervisor", &k.supervisor}, {"navigation", &k.navigation}, {"status", &k.status},
+        {"faults", &k.faults},         {"state", &k.state},           {"tasks", &k.tasks},
+        {"action", &k.action},         {"clock", &k.clock},           {"clock_ack", &k.clock_ack}};
+    std::vector<std::string> keys;
+    for (const auto& [key, value] : names) keys.push_back(key);
+    ch.checkKeys(keys);
+    for (const auto& [key, value] : names) *value = nonEmpty(ch, key, *value);
+  }
+}
+
+// One bus of joint drives: can.arm (no arm name: every joint of the model in its order) or can.arms[i].
+// Node ids must be unique among the drives of one bus (separate buses may reuse them).
+ArmDrivesConfig readArmDrives(ConfigMap& g, bool named, std::map<std::string, std::set<int>>& nodes) {
+  ArmDrivesConfig a;
+  a.key = g.keyPath("");
+  if (!a.key.empty() && a.key.back() == '.') a.key.pop_back();
+  a.drives = named ? readGroup(g, {"arm", "joints"}) : readGroup(g, {"joints"});
+  if (named) a.arm = required(g, "arm");
+  if (!g.has("joints") || !g.raw("joints").IsSequence() || g.raw("joints").size() == 0)
+    g.fail("joints", "must be a non-empty list of {name, node_id, counts_per_rad, ...}");
+  std::set<int>& used = nodes[a.drives.bus];
+  for (ConfigMap& j : g.childList("joints")) {
+    j.checkKeys(
+        {"name", "node_id", "counts_per_rad", "offset_counts", "velocity_counts_per_rad_s", "max_velocity"});
+    JointAxisConfig x;
+    x.name = required(j, "name");
+    if (!j.has("node_id")) j.fail("node_id", "missing (required)");
+    x.node_id = intIn(j, "node_id", 0, 1, 127);
+    if (!used.insert(x.node_id).second)
+      j.fail("node_id", "duplicate node id " + std::to_string(x.node_id) + " on bus " + a.drives.bus);
+    x.counts_per_rad = j.getDouble("counts_per_rad", 0.0);
+    if (x.counts_per_rad == 0.0) j.fail("counts_per_rad", "must be non-zero (required)");
+    x.offset_counts = j.getDouble("offset_counts", 0.0);
+    x.velocity_counts_per_rad_s = j.getDouble("velocity_counts_per_rad_s", 0.0);
+    if (x.velocity_counts_per_rad_s == 0.0)
+      j.fail("velocity_counts_per_rad_s", "must be non-zero (required)");
+    x.max_velocity = nonNegative(j, "max_velocity", 0.0);
+    a.joints.push_back(x);
+  }
+  return a;
+}
+
+void readCan(ConfigMap& can, CanConfig& k) {
+  can.checkKeys({"arm", "arms", "thrusters", "sdo_timeout_s", "reset_communication", "boot_wait_s",
+                 "startup_timeout_s"});
+  k.sdo_timeout_s = positive(can, "sdo_timeout_s", 0.05);
+  k.reset_communication = can.getBool("reset_communication", true);
+  k.boot_wait_s = nonNegative(can, "boot_wait_s", 1.0);
+  k.startup_timeout_s = positive(can, "startup_timeout_s", 5.0);
+  std::map<std::string, std::set<int>> nodes;
+  if (can.has("arm") && can.has("arms"))
+    can.fail("arms", "give either can.arm (one bus for every joint) or can.arms (one bus per arm), not both");
+  if (can.has("arm")) {
+    ConfigMap arm = can.child("arm");
+    k.arms.push_back(readArmDrives(arm, false, nodes));
+  } else {
+    if (!can.has("arms")) can.fail("arm", "missing (required: can.arm, or can.arms with one bus per arm)");
+    if (!can.raw("arms").IsSequence() || can.raw("arms").size() == 0)
+      can.fail("arms", "must be a non-empty list of {arm, bus, joints, ...}, one per arm of the vehicle file");
+    std::set<std::string> names;
+    for (ConfigMap& a : can.childList("arms")) {
+      k.arms.push_back(readArmDrives(a, true, nodes));
+      if (!names.insert(k.arms.back().arm).second) a.fail("arm", "arm '" + k.arms.back().arm + "' listed twice");
     }
   }
-  const double deg = 3.14159265358979323846 / 180.0;
-  return makeTransform(Vector3(p[0], p[1], p[2]), Vector3(a[0], a[1], a[2]) * deg);
+  if (k.numJoints() > kMaxJoints)
+    can.fail(k.arms.size() == 1 ? (can.has("arm") ? "arm.joints" : "arms") : "arms",
+             "at most " + std::to_string(kMaxJoints) + " joints in all (got " + std::to_string(k.numJoints()) +
+                 ")");
+  if (!can.has("thrusters"))
+    can.fail("thrusters", "missing (required; node ids come from the vehicle file's thrusters)");
+  ConfigMap thr = can.child("thrusters");
+  k.thrusters = readGroup(thr, {"velocity_counts_per_rad_s", "node_ids"});
+  if (thr.has("node_ids")) {
+    if (!thr.raw("node_ids").IsSequence())
+      thr.fail("node_ids", "must be a list of CANopen node ids (1..127)");
+    const Vector ids = thr.getVector("node_ids", -1, Vector());
+    for (Eigen::Index i = 0; i < ids.size(); ++i) {
+      const std::string key = "node_ids[" + std::to_string(i) + "]";
+      const double v = ids[i];
+      if (v != std::floor(v) || v < 1 || v > 127) thr.fail(key, "must be an integer in [1, 127]");
+      if (!nodes[k.thrusters.bus].insert(int(v)).second)
+        thr.fail(key, "duplicate node id " + std::to_string(int(v)) + " on bus " + k.thrusters.bus);
+      k.thruster_node_ids.push_back(int(v));
+    }
+  }
+  k.thruster_velocity_counts_per_rad_s = thr.getDouble("velocity_counts_per_rad_s", 1.0);
+  if (k.thruster_velocity_counts_per_rad_s == 0.0) thr.fail("velocity_counts_per_rad_s", "must be non-zero");
 }
 
-void readCooperation(const Reader& r, const YAML::Node& n, DaemonConfig& c) {
-  const std::string ctx = "cooperation";
-  r.allowOnly(n, ctx,
-              {"object", "law", "policy", "mu0", "mu_length_m", "output_scaling", "vehicle_velocity_max",
+// The vehicle as one agent of a cooperating team (config/uvmsd_coop.yaml documents every key).
+void readCooperation(ConfigMap& n, DaemonConfig& c) {
+  n.checkKeys({"object", "law", "policy", "mu0", "mu_length_m", "output_scaling", "vehicle_velocity_max",
                "grasp_yaw_deg", "goal", "partners", "exchange_timeout_s", "fade_time_s", "agreement_delay",
                "position_period_s", "position_timeout_s"});
   CooperationConfig& k = c.cooperation;
   k.enabled = true;
-  k.object = r.string(n, ctx, "object", k.object);
+  k.object = nonEmpty(n, "object", k.object);
   for (char ch : k.object)
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_'))
-      r.fail(ctx + ".object", "letters, digits and '_' only (it names the channels COOP_<object>_*)");
+      n.fail("object", "letters, digits and '_' only (it names the channels COOP_<object>_*)");
   try {
-    k.law = coop::parseLaw(r.string(n, ctx, "law", coop::lawName(k.law)));
+    k.law = coop::parseLaw(nonEmpty(n, "law", coop::lawName(k.law)));
+  } catch (const ConfigError&) {
+    throw;
   } catch (const std::invalid_argument& e) {
-    r.fail(ctx + ".law", e.what());
+    n.fail("law", e.what());
   }
   try {
-    k.policy.kind = coop::parsePolicy(r.string(n, ctx, "policy", coop::policyName(k.policy.kind)));
+    k.policy.kind = coop::parsePolicy(nonEmpty(n, "policy", coop::policyName(k.policy.kind)));
+  } catch (const ConfigError&) {
+    throw;
   } catch (const std::invalid_argument& e) {
-    r.fail(ctx + ".policy", e.what());
+    n.fail("policy", e.what());
   }
-  k.policy.mu0 = r.positive(n, ctx, "mu0", k.policy.mu0);
-  k.policy.mu_length_m = r.nonNegative(n, ctx, "mu_length_m", k.policy.mu_length_m);
-  k.output_scaling = r.boolean(n, ctx, "output_scaling", k.output_scaling);
-  if (const YAML::Node v = n["vehicle_velocity_max"]) {
-    if (!v.IsSequence() || v.size() != 6)
-      r.fail(ctx + ".vehicle_velocity_max", "must be a list of 6 numbers (m/s x3, rad/s x3)");
-    for (std::size_t i = 0; i < 6; ++i) {
-      const std::string key = ctx + ".vehicle_velocity_max[" + std::to_string(i) + "]";
-      const double x = r.number(v[i], key);
-      if (!(x > 0.0)) r.fail(key, "must be > 0");
-      k.vehicle_velocity_max[int(i)] = x;
-    }
-  }
-  k.grasp_yaw_deg = r.num(n, ctx, "grasp_yaw_deg", 0.0);
-  if (std::fabs(k.grasp_yaw_deg) > 360.0) r.fail(ctx + ".grasp_yaw_deg", "must be within [-360, 360]");
-  if (const YAML::Node g = n["goal"]) {
+  k.policy.mu0 = positive(n, "mu0", k.policy.mu0);
+  k.policy.mu_length_m = nonNegative(n, "mu_length_m", k.policy.mu_length_m);
+  k.output_scaling = n.getBool("output_scaling", k.output_scaling);
+  const Vector vmax = n.getVector("vehicle_velocity_max", 6, k.vehicle_velocity_max);
+  for (int i = 0; i < 6; ++i)
+    if (!(vmax[i] > 0.0)) n.fail("vehicle_velocity_max", "every entry must be > 0 (m/s x3, rad/s x3)");
+  k.vehicle_velocity_max = vmax;
+  k.grasp_yaw_deg = n.getDouble("grasp_yaw_deg", 0.0);
+  n.checkRange("grasp_yaw_deg", k.grasp_yaw_deg, -360.0, 360.0);
+  if (n.has("goal")) {
     k.has_goal = true;
-    k.goal = readPose(r, g, ctx + ".goal");
+    k.goal = n.getPose("goal", Isometry::Identity());
     if (k.goal.translation().norm() > c.core.max_position)
-      r.fail(ctx + ".goal.position", "farther than feedback.max_position_m from the origin");
+      n.fail("goal", "farther than feedback.max_position_m from the origin");
   }
-  const YAML::Node ps = n["partners"];
-  if (!ps || !ps.IsSequence() || ps.size() == 0)
-    r.fail(ctx + ".partners", "must be a non-empty list of the other agents' ids");
-  if (ps.size() + 1 > std::size_t(coop::kMaxAgents))
-    r.fail(ctx + ".partners", "at most " + std::to_string(coop::kMaxAgents - 1) + " partners");
-  std::set<int> ids{c.agent_id};
-  for (std::size_t i = 0; i < ps.size(); ++i) {
-    const std::string key = ctx + ".partners[" + std::to_string(i) + "]";
-    const double v = r.number(ps[i], key);
-    if (v != std::floor(v) || v < 0 || v > 32767) r.fail(key, "must be an agent id in [0, 32767]");
-    if (!ids.insert(int(v)).second)
-      r.fail(key, "duplicate agent id " + std::to_string(int(v)) + " (or our own agent_id)");
+  if (!n.has("partners") || !n.raw("partners").IsSequence() || n.raw("partners").size() == 0)
+    n.fail("partners", "must be a non-empty list of the other agents' ids");
+  const Vector ids = n.getVector("partners", -1, Vector());
+  if (ids.size() + 1 > coop::kMaxAgents)
+    n.fail("partners", "at most " + std::to_string(coop::kMaxAgents - 1) + " partners");
+  std::set<int> seen{c.agent_id};
+  for (Eigen::Index i = 0; i < ids.size(); ++i) {
+    const std::string key = "partners[" + std::to_string(i) + "]";
+    const double v = ids[i];
+    if (v != std::floor(v) || v < 0 || v > 32767) n.fail(key, "must be an agent id in [0, 32767]");
+    if (!seen.insert(int(v)).second)
+      n.fail(key, "duplicate agent id " + std::to_string(int(v)) + " (or our own agent_id)");
     k.partners.push_back(int(v));
   }
-  k.exchange_timeout_s = r.positive(n, ctx, "exchange_timeout_s", k.exchange_timeout_s);
-  k.fade_time_s = r.positive(n, ctx, "fade_time_s", k.fade_time_s);
-  k.agreement_delay = r.integer(n, ctx, "agreement_delay", k.agreement_delay, 0, coop::kMaxAgreementDelay);
-  k.position_period_s = r.positive(n, ctx, "position_period_s", k.position_period_s);
-  k.position_timeout_s = r.positive(n, ctx, "position_timeout_s", k.position_timeout_s);
+  k.exchange_timeout_s = positive(n, "exchange_timeout_s", k.exchange_timeout_s);
+  k.fade_time_s = positive(n, "fade_time_s", k.fade_time_s);
+  k.agreement_delay = intIn(n, "agreement_delay", k.agreement_delay, 0, coop::kMaxAgreementDelay);
+  k.position_period_s = positive(n, "position_period_s", k.position_period_s);
+  k.position_timeout_s = positive(n, "position_timeout_s", k.position_timeout_s);
   if (k.exchange_timeout_s < (k.agreement_delay + 1) * c.period())
-    r.fail(ctx + ".exchange_timeout_s",
-           "must cover agreement_delay + 1 control periods (" + Reader::fmt((k.agreement_delay + 1) * c.period()) +
-               " s)");
+    n.fail("exchange_timeout_s", "must cover agreement_delay + 1 control periods (" +
+                                     fmt((k.agreement_delay + 1) * c.period()) + " s)");
   if (k.position_timeout_s <= k.position_period_s)
-    r.fail(ctx + ".position_timeout_s", "must exceed position_period_s");
+    n.fail("position_timeout_s", "must exceed position_period_s");
 }
 
-// One bus of joint drives: can.arm (arm name not allowed: every joint of the model) or can.arms[i].
-ArmDrivesConfig readArmDrives(const Reader& r, const YAML::Node& n, const std::string& ctx, bool named,
-                              std::map<std::string, std::set<int>>& nodes) {
-  ArmDrivesConfig g;
-  g.key = ctx;
-  g.drives = named ? readGroup(r, n, ctx, {"arm", "joints"}) : readGroup(r, n, ctx, {"joints"});
-  if (named) g.arm = r.string(n, ctx, "arm", "", true);
-  const YAML::Node joints = n["joints"];
-  const std::string jkey = ctx + ".joints";
-  if (!joints || !joints.IsSequence() || joints.size() == 0)
-    r.fail(jkey, "must be a non-empty list of {name, node_id, counts_per_rad, ...}");
-  std::set<int>& used = nodes[g.drives.bus];
-  for (std::size_t i = 0; i < joints.size(); ++i) {
-    const std::string jctx = jkey + "[" + std::to_string(i) + "]";
-    const YAML::Node j = joints[i];
-    r.allowOnly(
-        j, jctx,
-        {"name", "node_id", "counts_per_rad", "offset_counts", "velocity_counts_per_rad_s", "max_velocity"});
-    JointAxisConfig a;
-    a.name = r.string(j, jctx, "name", "", true);
-    a.node_id = r.integer(j, jctx, "node_id", 0, 1, 127);
-    if (!j["node_id"]) r.fail(jctx + ".node_id", "missing (required)");
-    if (!used.insert(a.node_id).second)
-      r.fail(jctx + ".node_id", "duplicate node id " + std::to_string(a.node_id) + " on bus " + g.drives.bus);
-    a.counts_per_rad = r.num(j, jctx, "counts_per_rad", 0.0);
-    if (a.counts_per_rad == 0.0) r.fail(jctx + ".counts_per_rad", "must be non-zero (required)");
-    a.offset_counts = r.num(j, jctx, "offset_counts", 0.0);
-    a.velocity_counts_per_rad_s = r.num(j, jctx, "velocity_counts_per_rad_s", 0.0);
-    if (a.velocity_counts_per_rad_s == 0.0)
-      r.fail(jctx + ".velocity_counts_per_rad_s", "must be non-zero (required)");
-    a.max_velocity = r.nonNegative(j, jctx, "max_velocity", 0.0);
-    g.joints.push_back(a);
+void readCore(ConfigMap& root, DaemonConfig& c) {
+  CoreConfig& k = c.core;
+  k.period = c.period();
+  if (root.has("timeouts")) {
+    ConfigMap n = root.child("timeouts");
+    n.checkKeys({"navigation_s", "supervisor_s", "startup_s"});
+    k.navigation_timeout = positive(n, "navigation_s", k.navigation_timeout);
+    k.supervisor_timeout = positive(n, "supervisor_s", k.supervisor_timeout);
+    k.startup_timeout = positive(n, "startup_s", k.startup_timeout);
   }
-  return g;
+  if (k.navigation_timeout < c.period())
+    throw ConfigError(root.file() + ": timeouts.navigation_s: must be at least one control period (" +
+                      fmt(c.period()) + " s)");
+  if (root.has("supervisor")) {
+    ConfigMap n = root.child("supervisor");
+    n.checkKeys({"required", "auto_run"});
+    k.require_supervisor = n.getBool("required", true);
+    k.auto_run = n.getBool("auto_run", false);
+  }
+  if (root.has("hold")) {
+    ConfigMap n = root.child("hold");
+    n.checkKeys({"position_gain", "orientation_gain", "max_linear_speed", "max_angular_speed"});
+    k.hold.position_gain = nonNegative(n, "position_gain", k.hold.position_gain);
+    k.hold.orientation_gain = nonNegative(n, "orientation_gain", k.hold.orientation_gain);
+    k.hold.max_linear_speed = positive(n, "max_linear_speed", k.hold.max_linear_speed);
+    k.hold.max_angular_speed = positive(n, "max_angular_speed", k.hold.max_angular_speed);
+  }
+  if (root.has("feedback")) {
+    ConfigMap n = root.child("feedback");
+    n.checkKeys({"joint_margin_rad", "max_position_m", "max_linear_speed", "max_angular_speed"});
+    k.joint_margin = nonNegative(n, "joint_margin_rad", k.joint_margin);
+    k.max_position = positive(n, "max_position_m", k.max_position);
+    k.max_linear_speed = positive(n, "max_linear_speed", k.max_linear_speed);
+    k.max_angular_speed = positive(n, "max_angular_speed", k.max_angular_speed);
+  }
 }
 
-DaemonConfig parse(const YAML::Node& root, const Reader& r) {
+void readPartners(ConfigMap& root, DaemonConfig& c) {
+  if (!root.has("partners")) return;
+  std::vector<ConfigMap> ps = root.childList("partners");
+  if (ps.size() > std::size_t(kMaxPartnerAgents))
+    root.fail("partners", "at most " + std::to_string(kMaxPartnerAgents) + " partners");
+  std::set<int> ids{c.agent_id};
+  for (ConfigMap& p : ps) {
+    p.checkKeys({"agent_id", "channel"});
+    PartnerConfig pc;
+    if (!p.has("agent_id")) p.fail("agent_id", "missing (required)");
+    pc.agent_id = intIn(p, "agent_id", 0, 0, 32767);
+    if (!ids.insert(pc.agent_id).second)
+      p.fail("agent_id", "duplicate agent id " + std::to_string(pc.agent_id) + " (or our own)");
+    pc.channel = required(p, "channel");
+    if (pc.channel == c.lcm.channels.state)
+      p.fail("channel", "is our own state channel '" + pc.channel + "' (lcm.channels.state)");
+    c.partners.push_back(pc);
+  }
+}
+
+DaemonConfig parse(ConfigMap root, const std::string& base_dir) {
   DaemonConfig c;
-  c.source = r.source;
-  r.allowOnly(root, "",
-              {"agent_id", "mission", "vehicle", "loop", "clock", "lcm", "can", "timeouts", "hold",
-               "feedback", "supervisor", "partners", "cooperation"});
-  c.agent_id = r.integer(root, "", "agent_id", 0, 0, 32767);
-  c.mission_file = r.file(root, "", "mission", true);
-  c.vehicle_file = r.file(root, "", "vehicle", false);
-
-  if (const YAML::Node n = root["loop"]) {
-    r.allowOnly(n, "loop", {"rate_hz", "realtime"});
-    c.rate_hz = r.positive(n, "loop", "rate_hz", 100.0);
-    if (c.rate_hz > 10000.0) r.fail("loop.rate_hz", "must be <= 10000 (got " + Reader::fmt(c.rate_hz) + ")");
-    if (const YAML::Node rt = n["realtime"]) {
-      r.allowOnly(rt, "loop.realtime", {"sched_fifo", "priority", "lock_memory", "cpu"});
-      c.realtime.sched_fifo = r.boolean(rt, "loop.realtime", "sched_fifo", true);
-      c.realtime.priority = r.integer(rt, "loop.realtime", "priority", 80, 1, 99);
-      c.realtime.lock_memory = r.boolean(rt, "loop.realtime", "lock_memory", true);
-      c.realtime.cpu = r.integer(rt, "loop.realtime", "cpu", -1, -1, 1023);
-    }
+  c.source = root.file();
+  root.checkKeys({"agent_id", "mission", "vehicle", "loop", "clock", "lcm", "can", "timeouts", "hold",
+                  "feedback", "supervisor", "partners", "cooperation"});
+  c.agent_id = intIn(root, "agent_id", 0, 0, 32767);
+  c.mission_file = file(root, "mission", base_dir, true);
+  c.vehicle_file = file(root, "vehicle", base_dir, false);
+  if (root.has("loop")) {
+    ConfigMap n = root.child("loop");
+    readLoop(n, c);
   }
-  if (const YAML::Node n = root["clock"]) {
-    r.allowOnly(n, "clock", {"mode"});
-    const std::string m = r.string(n, "clock", "mode", "monotonic");
+  if (root.has("clock")) {
+    ConfigMap n = root.child("clock");
+    n.checkKeys({"mode"});
+    const std::string m = nonEmpty(n, "mode", "monotonic");
     if (m == "lockstep")
       c.lockstep = true;
     else if (m == "utc")
       c.utc_clock = true;
     else if (m != "monotonic")
-      r.fail("clock.mode", "must be 'monotonic', 'utc' or 'lockstep' (got '" + m + "')");
+      n.fail("mode", "must be 'monotonic', 'utc' or 'lockstep' (got '" + m + "')");
   }
-  if (const YAML::Node n = root["lcm"]) {
-    r.allowOnly(n, "lcm", {"url", "status_rate_hz", "telemetry_rate_hz", "publish_tasks", "channels"});
-    c.lcm.url = r.string(n, "lcm", "url", c.lcm.url);
-    if (c.lcm.url.find("://") == std::string::npos)
-      r.fail("lcm.url",
-             "must be an LCM provider URL such as udpm://239.255.76.67:7667?ttl=0 (got '" + c.lcm.url + "')");
-    c.lcm.status_rate_hz = r.positive(n, "lcm", "status_rate_hz", 10.0);
-    c.lcm.telemetry_rate_hz = r.nonNegative(n, "lcm", "telemetry_rate_hz", 0.0);
-    c.lcm.publish_tasks = r.boolean(n, "lcm", "publish_tasks", true);
-    if (const YAML::Node ch = n["channels"]) {
-      r.allowOnly(
-          ch, "lcm.channels",
-          {"supervisor", "navigation", "status", "faults", "state", "tasks", "action", "clock", "clock_ack"});
-      LcmChannels& k = c.lcm.channels;
-      k.supervisor = r.string(ch, "lcm.channels", "supervisor", k.supervisor);
-      k.navigation = r.string(ch, "lcm.channels", "navigation", k.navigation);
-      k.status = r.string(ch, "lcm.channels", "status", k.status);
-      k.faults = r.string(ch, "lcm.channels", "faults", k.faults);
-      k.state = r.string(ch, "lcm.channels", "state", k.state);
-      k.tasks = r.string(ch, "lcm.channels", "tasks", k.tasks);
-      k.action = r.string(ch, "lcm.channels", "action", k.action);
-      k.clock = r.string(ch, "lcm.channels", "clock", k.clock);
-      k.clock_ack = r.string(ch, "lcm.channels", "clock_ack", k.clock_ack);
-    }
+  if (root.has("lcm")) {
+    ConfigMap n = root.child("lcm");
+    readLcm(n, c.lcm);
   }
-  const YAML::Node can = root["can"];
-  if (!can) r.fail("can", "missing (required: the arm and thruster drive buses)");
-  r.allowOnly(can, "can",
-              {"arm", "arms", "thrusters", "sdo_timeout_s", "reset_communication", "boot_wait_s",
-               "startup_timeout_s"});
-  c.can.sdo_timeout_s = r.positive(can, "can", "sdo_timeout_s", 0.05);
-  c.can.reset_communication = r.boolean(can, "can", "reset_communication", true);
-  c.can.boot_wait_s = r.nonNegative(can, "can", "boot_wait_s", 1.0);
-  c.can.startup_timeout_s = r.positive(can, "can", "startup_timeout_s", 5.0);
-  // Node ids must be unique among the drives of one bus (separate buses may reuse them).
-  std::map<std::string, std::set<int>> nodes;
-  const YAML::Node arm = can["arm"], arms = can["arms"];
-  if (arm && arms)
-    r.fail("can.arms",
-           "give either can.arm (one bus for every joint) or can.arms (one bus per arm), not both");
-  if (arm) {
-    c.can.arms.push_back(readArmDrives(r, arm, "can.arm", false, nodes));
-  } else {
-    if (!arms) r.fail("can.arm", "missing (required: can.arm, or can.arms with one bus per arm)");
-    if (!arms.IsSequence() || arms.size() == 0)
-      r.fail("can.arms",
-             "must be a non-empty list of {arm, bus, joints, ...}, one per arm of the vehicle file");
-    std::set<std::string> names;
-    for (std::size_t i = 0; i < arms.size(); ++i) {
-      const std::string ctx = "can.arms[" + std::to_string(i) + "]";
-      c.can.arms.push_back(readArmDrives(r, arms[i], ctx, true, nodes));
-      if (!names.insert(c.can.arms.back().arm).second)
-        r.fail(ctx + ".arm", "arm '" + c.can.arms.back().arm + "' listed twice");
-    }
-  }
-  if (c.can.numJoints() > kMaxJoints)
-    r.fail(c.can.arms.size() == 1 ? c.can.arms[0].key + ".joints" : "can.arms",
-           "at most " + std::to_string(kMaxJoints) + " joints in all (got " +
-               std::to_string(c.can.numJoints()) + ")");
-  const YAML::Node thr = can["thrusters"];
-  if (!thr) r.fail("can.thrusters", "missing (required; node ids come from the vehicle file's thrusters)");
-  c.can.thrusters = readGroup(r, thr, "can.thrusters", {"velocity_counts_per_rad_s", "node_ids"});
-  if (const YAML::Node ids = thr["node_ids"]) {
-    if (!ids.IsSequence()) r.fail("can.thrusters.node_ids", "must be a list of CANopen node ids (1..127)");
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      const std::string key = "can.thrusters.node_ids[" + std::to_string(i) + "]";
-      const double v = r.number(ids[i], key);
-      if (v != std::floor(v) || v < 1 || v > 127) r.fail(key, "must be an integer in [1, 127]");
-      if (!nodes[c.can.thrusters.bus].insert(int(v)).second)
-        r.fail(key, "duplicate node id " + std::to_string(int(v)) + " on bus " + c.can.thrusters.bus);
-      c.can.thruster_node_ids.push_back(int(v));
-    }
-  }
-  c.can.thruster_velocity_counts_per_rad_s = r.num(thr, "can.thrusters", "velocity_counts_per_rad_s", 1.0);
-  if (c.can.thruster_velocity_counts_per_rad_s == 0.0)
-    r.fail("can.thrusters.velocity_counts_per_rad_s", "must be non-zero");
-
-  CoreConfig& k = c.core;
-  k.period = c.period();
-  if (const YAML::Node n = root["timeouts"]) {
-    r.allowOnly(n, "timeouts", {"navigation_s", "supervisor_s", "startup_s"});
-    k.navigation_timeout = r.positive(n, "timeouts", "navigation_s", k.navigation_timeout);
-    k.supervisor_timeout = r.positive(n, "timeouts", "supervisor_s", k.supervisor_timeout);
-    k.startup_timeout = r.positive(n, "timeouts", "startup_s", k.startup_timeout);
-  }
-  if (k.navigation_timeout < c.period())
-    r.fail("timeouts.navigation_s",
-           "must be at least one control period (" + Reader::fmt(c.period()) + " s)");
-  if (const YAML::Node n = root["supervisor"]) {
-    r.allowOnly(n, "supervisor", {"required", "auto_run"});
-    k.require_supervisor = r.boolean(n, "supervisor", "required", true);
-    k.auto_run = r.boolean(n, "supervisor", "auto_run", false);
-  }
-  if (const YAML::Node n = root["hold"]) {
-    r.allowOnly(n, "hold", {"position_gain", "orientation_gain", "max_linear_speed", "max_angular_speed"});
-    k.hold.position_gain = r.nonNegative(n, "hold", "position_gain", k.hold.position_gain);
-    k.hold.orientation_gain = r.nonNegative(n, "hold", "orientation_gain", k.hold.orientation_gain);
-    k.hold.max_linear_speed = r.positive(n, "hold", "max_linear_speed", k.hold.max_linear_speed);
-    k.hold.max_angular_speed = r.positive(n, "hold", "max_angular_speed", k.hold.max_angular_speed);
-  }
-  if (const YAML::Node n = root["feedback"]) {
-    r.allowOnly(n, "feedback",
-                {"joint_margin_rad", "max_position_m", "max_linear_speed", "max_angular_speed"});
-    k.joint_margin = r.nonNegative(n, "feedback", "joint_margin_rad", k.joint_margin);
-    k.max_position = r.positive(n, "feedback", "max_position_m", k.max_position);
-    k.max_linear_speed = r.positive(n, "feedback", "max_linear_speed", k.max_linear_speed);
-    k.max_angular_speed = r.positive(n, "feedback", "max_angular_speed", k.max_angular_speed);
-  }
-  if (const YAML::Node ps = root["partners"]) {
-    if (!ps.IsSequence()) r.fail("partners", "must be a list of {agent_id, channel}");
-    if (ps.size() > std::size_t(kMaxPartnerAgents))
-      r.fail("partners", "at most " + std::to_string(kMaxPartnerAgents) + " partners");
-    std::set<int> ids{c.agent_id};
-    for (std::size_t i = 0; i < ps.size(); ++i) {
-      const std::string ctx = "partners[" + std::to_string(i) + "]";
-      r.allowOnly(ps[i], ctx, {"agent_id", "channel"});
-      PartnerConfig p;
-      if (!ps[i]["agent_id"]) r.fail(ctx + ".agent_id", "missing (required)");
-      p.agent_id = r.integer(ps[i], ctx, "agent_id", 0, 0, 32767);
-      if (!ids.insert(p.agent_id).second)
-        r.fail(ctx + ".agent_id", "duplicate agent id " + std::to_string(p.agent_id) + " (or our own)");
-      p.channel = r.string(ps[i], ctx, "channel", "", true);
-      if (p.channel == c.lcm.channels.state)
-        r.fail(ctx + ".channel", "is our own state channel '" + p.channel + "' (lcm.channels.state)");
-      c.partners.push_back(p);
-    }
-  }
+  if (!root.has("can")) root.fail("can", "missing (required: the arm and thruster drive buses)");
+  ConfigMap can = root.child("can");
+  readCan(can, c.can);
+  readCore(root, c);
+  readPartners(root, c);
   c.core.num_partners = int(c.partners.size());
-  if (const YAML::Node n = root["cooperation"]) {
+  if (root.has("cooperation")) {
     if (!c.partners.empty())
-      r.fail("partners",
-             "not used with cooperation: partner positions come over the exchange (cooperation.partners)");
-    readCooperation(r, n, c);
+      root.fail("partners",
+                "not used with cooperation: partner positions come over the exchange (cooperation.partners)");
+    ConfigMap n = root.child("cooperation");
+    readCooperation(n, c);
     if (!c.lockstep && !c.utc_clock)
-      r.fail("clock.mode",
-             "cooperation needs a time base the vehicles share, so that their exchange slots line up: "
-             "'utc' (clocks disciplined before the dive) or 'lockstep' (hardware in the loop)");
+      root.fail("clock.mode",
+                "cooperation needs a time base the vehicles share, so that their exchange slots line up: "
+                "'utc' (clocks disciplined before the dive) or 'lockstep' (hardware in the loop)");
   }
   return c;
 }
 
-std::string dirOf(const std::string& path) {
-  const auto s = path.find_last_of('/');
-  return s == std::string::npos ? std::string(".") : path.substr(0, s);
-}
+}  // namespace
 
+namespace {
+DaemonConfig fromDocument(const YAML::Node& root, const std::string& source, const std::string& base_dir) {
+  if (!root || root.IsNull()) throw ConfigError(source + ": <document>: empty configuration");
+  return parse(ConfigMap(root, source, ""), base_dir);
+}
 }  // namespace
 
 DaemonConfig loadDaemonConfigString(const std::string& yaml, const std::string& source,
                                     const std::string& base_dir) {
-  Reader r{source, base_dir};
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml);
-  } catch (const YAML::Exception& e) {
-    throw std::invalid_argument(source + ": (yaml): " + e.what());
-  }
-  if (!root || root.IsNull()) throw std::invalid_argument(source + ": (top level): empty configuration");
-  try {
-    return parse(root, r);
-  } catch (const YAML::Exception& e) {
-    throw std::invalid_argument(source + ": (yaml): " + e.what());
-  }
+  return fromDocument(loadYamlString(yaml, source), source, base_dir);
 }
 
 coop::AgentConfig agentConfig(const DaemonConfig& c) {
@@ -494,11 +410,7 @@ coop::AgentConfig agentConfig(const DaemonConfig& c) {
 }
 
 DaemonConfig loadDaemonConfig(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw std::invalid_argument(path + ": cannot open the configuration file");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return loadDaemonConfigString(ss.str(), path, dirOf(path));
+  return fromDocument(loadYamlFile(path), path, configDirOf(path));
 }
 
 }  // namespace uvms::daemon

@@ -13,12 +13,11 @@
 namespace uvms::daemon {
 namespace {
 
-std::string vehicleFile(const DaemonConfig& c, const control::Controller& ctl) {
-  return c.vehicle_file.empty() ? ctl.model().source() : c.vehicle_file;
-}
-
-vehicle::VehicleActuationConfig loadActuation(const std::string& file) {
-  return vehicle::loadVehicleActuation(file);
+// Thrusters and velocity controller: from the mission's vehicle file as the controller's model read it
+// (the file is read once), or from the configuration's own `vehicle:` file.
+vehicle::VehicleActuationConfig loadActuation(const DaemonConfig& c, const control::Controller& ctl) {
+  return c.vehicle_file.empty() ? vehicle::vehicleActuation(ctl.model().spec())
+                                : vehicle::loadVehicleActuation(c.vehicle_file);
 }
 
 }  // namespace
@@ -32,7 +31,7 @@ std::string checkConfiguration(const std::string& path) {
   else
     own = std::make_unique<control::Controller>(c.mission_file);
   const control::Controller& ctl = agent ? agent->controller() : *own;
-  const vehicle::VehicleActuationConfig act = loadActuation(vehicleFile(c, ctl));
+  const vehicle::VehicleActuationConfig act = loadActuation(c, ctl);
   const vehicle::AllocationModel alloc(act.layout);
   const DriveLayout drives = resolveDrives(c, ctl.model(), act.layout);
   std::ostringstream o;
@@ -69,7 +68,7 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
     layer_ = std::make_unique<control::ControllerLayer>(*controller_);
   }
   const control::Controller& ctl = layer_->controller();
-  actuation_ = loadActuation(vehicleFile(cfg_, ctl));
+  actuation_ = loadActuation(cfg_, ctl);
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
   hardware_ =
       std::make_unique<CanopenHardware>(cfg_, ctl.model(), actuation_.layout, opt_.bus_override);

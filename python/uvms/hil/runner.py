@@ -30,7 +30,6 @@ from pathlib import Path
 
 import lcm
 import numpy as np
-import yaml
 from uvms_msgs import (
     daemon_status_t,
     fault_report_t,
@@ -40,19 +39,13 @@ from uvms_msgs import (
 )
 
 from . import drives as _drives
-from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3, rot_to_quat, rpy_to_rot
+from .vehicle import DynamicsParameters, VehicleDynamics, exp_so3, rot_to_quat
+from .vehicle_file import VehicleFile, load_yaml, read_vehicle_file, rpy_to_rot, transform
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config"
 DEFAULT_LCM = "udpm://239.255.76.67:7667?ttl=0"
 DEFAULT_UDPMC = "udpmc:239.74.163.2:43113"
-
-
-def _transform(xyz, rpy) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = rpy_to_rot(*[float(x) for x in rpy])
-    T[:3, 3] = [float(x) for x in xyz]
-    return T
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -75,15 +68,24 @@ class ArmKinematics:
     @staticmethod
     def from_vehicle_yaml(path: Path, index: int = 0) -> ArmKinematics:
         """Arm `index` of the vehicle file (its order: arm a first)."""
-        doc = yaml.safe_load(Path(path).read_text())
-        arm = doc["arms"][index]
-        root = ET.parse(Path(path).parent / arm["urdf"]).getroot()
+        return ArmKinematics.from_vehicle_file(read_vehicle_file(path), index)
+
+    @staticmethod
+    def from_vehicle_file(vf: VehicleFile, index: int = 0) -> ArmKinematics:
+        """Arm `index` and the start pose of an already read vehicle file."""
+        path = vf.path
+        if len(vf.arms) <= index:
+            vf.fail("arms", f"no arm {index} (needed by the HIL arm kinematics)")
+        arm = vf.arms[index]
+        root = ET.parse(arm.urdf).getroot()
         by_child = {}
         for j in root.findall("joint"):
             by_child[j.find("child").get("link")] = j
         chain = []
-        link = arm["tip_link"]
-        while link != arm["base_link"]:
+        link = arm.tip_link
+        while link != arm.base_link:
+            if link not in by_child:
+                raise ValueError(f"{arm.urdf}: no joint leads to link '{link}' from '{arm.base_link}'")
             j = by_child[link]
             o = j.find("origin")
             xyz = [float(x) for x in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
@@ -95,26 +97,20 @@ class ArmKinematics:
                 axis /= np.linalg.norm(axis)
             elif j.get("type") != "fixed":
                 raise ValueError(f"{path}: joint {j.get('name')}: unsupported type {j.get('type')}")
-            chain.append((_transform(xyz, rpy), axis))
+            chain.append((transform(xyz, rpy), axis))
             link = j.find("parent").get("link")
         chain.reverse()
-        mount, tool = arm.get("mount", {}), arm.get("tool", {})
-        st = doc.get("start", {})
-        start = _transform(st.get("position", [0, 0, 0]), st.get("rpy", [0, 0, 0]))
-        return ArmKinematics(
-            chain,
-            _transform(mount.get("xyz", [0, 0, 0]), mount.get("rpy", [0, 0, 0])),
-            _transform(tool.get("xyz", [0, 0, 0]), tool.get("rpy", [0, 0, 0])),
-            arm["q0"],
-            start,
-            arm.get("name", ""),
-        )
+        n = sum(axis is not None for _, axis in chain)
+        q0 = np.zeros(n) if arm.q0 is None else arm.q0
+        if q0.shape != (n,):
+            vf.fail(f"arms[{index}].q0", f"expected {n} numbers, got {q0.size}")
+        return ArmKinematics(chain, arm.mount, arm.tool, q0, vf.start, arm.name)
 
     @staticmethod
     def all_from_vehicle_yaml(path: Path) -> list[ArmKinematics]:
         """Every arm of the vehicle file, in its order (the order of the joints in q)."""
-        n = len(yaml.safe_load(Path(path).read_text())["arms"])
-        return [ArmKinematics.from_vehicle_yaml(path, i) for i in range(n)]
+        vf = read_vehicle_file(path)  # read once, for every arm
+        return [ArmKinematics.from_vehicle_file(vf, i) for i in range(len(vf.arms))]
 
     def vehicle_to_tool(self, q) -> np.ndarray:
         T = self.vTb.copy()
@@ -196,7 +192,7 @@ class HilVehicle:
         self.uvmsd = Path(uvmsd)
         self.config_path = Path(config)
         self.log_dir = Path(log_dir) if log_dir else None
-        cfg = yaml.safe_load(self.config_path.read_text())
+        cfg = load_yaml(self.config_path)
         self.cfg = cfg
         self.rate_hz = float(cfg.get("loop", {}).get("rate_hz", 100.0))
         self.dt = 1.0 / self.rate_hz
@@ -214,7 +210,7 @@ class HilVehicle:
         self.ch = ch
         base = self.config_path.parent
         self.mission_path = base / cfg["mission"]
-        mission = yaml.safe_load(self.mission_path.read_text())
+        mission = load_yaml(self.mission_path)
         self.vehicle_path = (
             base / cfg["vehicle"] if "vehicle" in cfg else self.mission_path.parent / mission["vehicle"]
         )
@@ -224,11 +220,12 @@ class HilVehicle:
 
         # Forward kinematics of our own (URDF + vehicle file, numpy): an independent check of the
         # object pose the daemon computes with KDL. One per arm; q = [q_a; q_b].
-        self.arms = ArmKinematics.all_from_vehicle_yaml(self.vehicle_path)
+        vehicle_file = read_vehicle_file(self.vehicle_path)  # read once, for the arms and the dynamics
+        self.arms = [ArmKinematics.from_vehicle_file(vehicle_file, i) for i in range(len(vehicle_file.arms))]
         self.arm = self.arms[0]
         start = self.arm.start_pose if start is None else np.asarray(start, dtype=float)
         self.vehicle = VehicleDynamics(
-            DynamicsParameters.from_yaml(self.vehicle_path), position=start[:3, 3], rotation=start[:3, :3]
+            DynamicsParameters.from_vehicle_file(vehicle_file), position=start[:3, 3], rotation=start[:3, :3]
         )
         self.q0 = (
             np.concatenate([a.q0 for a in self.arms]) if q0 is None else np.asarray(q0, dtype=float).copy()

@@ -1,7 +1,9 @@
 // uvmsd configuration (YAML; config/uvmsd_single.yaml documents every key, config/uvmsd_dual.yaml the
-// per-arm buses of `can.arms`). Loading validates every key
-// and throws std::invalid_argument "FILE: KEY: problem" (unknown keys included). Referenced files
-// (mission, vehicle actuation) resolve relative to the configuration file's directory.
+// per-arm buses of `can.arms`, config/uvmsd_coop.yaml the `cooperation:` section), read by the core
+// reader (uvms/core/config_map.hpp: duplicate keys, non-finite and absurd numbers are errors too).
+// Loading validates every key and throws std::invalid_argument "FILE: KEY: problem" (unknown keys
+// included). Referenced files (mission, vehicle actuation) resolve relative to the configuration
+// file's directory.
 #pragma once
 #include <cstdint>
 #include <string>
