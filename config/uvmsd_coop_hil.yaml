@@ -81,7 +81,7 @@ can:
 
 cooperation:                        # the kinematic layer is the cooperative agent (paper eqs. 11-14)
   object: BAR                       # exchange channels COOP_BAR_TWIST[_MU|_EXT], COOP_BAR_SCALE, COOP_BAR_POS
-  law: paper                        # paper (eqs. 11-14) | constrained (re-tune under J_t ydot = xdot_c)
+  law: constrained                  # constrained (re-tune under J_t ydot = xdot_c, config/README.md) | paper (eqs. 11-14)
   policy: weighted                  # mean | weighted (mu_i sent as a 7th number) | projected (28 numbers)
   mu0: 1.0e-3                       # mu_i = mu0 + |xdot_ref - xdot_i*|
   output_scaling: true              # one common output scale factor s = min_i s_i

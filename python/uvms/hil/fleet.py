@@ -31,7 +31,7 @@ import lcm
 import numpy as np
 import yaml
 
-from .runner import CONFIG, DEFAULT_LCM, ROOT, HilVehicle, Lockstep
+from .runner import CONFIG, DEFAULT_LCM, ROOT, HilVehicle, Lockstep, mean_pose
 from .vehicle import rpy_to_rot
 
 # Userspace CAN of vehicle i: its own multicast group and port (python-can udp_multicast).
@@ -280,9 +280,35 @@ class HilFleet:
 
     def step(self) -> None:
         self.clock.step()
+        if self.cooperative:
+            self._hold_object()
         running = [v for v in self.vehicles if v.running]
         mismatch = max_pairwise_difference([v.tool_twist() for v in running])
         self.max_realised_twist_mismatch = max(self.max_realised_twist_mismatch, mismatch)
+
+    def _hold_object(self) -> None:
+        """The carried object is rigid and the grasps are stiff (the closed chain of the paper's section
+        IV): after every step the vehicles, the compliant part of the chain, are placed so that each arm
+        holds the one object, at the mean of the poses their arms would put it at. Without it the
+        vehicles' independent velocity-tracking errors would tear the simulated object apart (0.24 m
+        after a transport), which no real object allows. A vehicle whose daemon was killed still holds
+        the object."""
+        held = [(v, a) for v, a in zip(self.vehicles, self.scenario.agents) if v.drives is not None]
+        if len(held) < 2:
+            return
+        grasps = [v.tool_pose() for v, _ in held]
+        objects = []
+        for G, (_, a) in zip(grasps, held):
+            obj_i = G.copy()  # the object frame from this grasp: the grasp frame rotated back by the yaw
+            obj_i[:3, :3] = G[:3, :3] @ rpy_to_rot(0.0, 0.0, -math.radians(a.grasp_yaw_deg))
+            objects.append(obj_i)
+        obj = mean_pose(objects)
+        for G, (v, a) in zip(grasps, held):
+            wTv = np.eye(4)
+            wTv[:3, :3], wTv[:3, 3] = v.vehicle.R, v.vehicle.p
+            moved = grasp_frame(obj, a.grasp_yaw_deg) @ np.linalg.inv(G) @ wTv
+            U, _, Vt = np.linalg.svd(moved[:3, :3])
+            v.vehicle.R, v.vehicle.p = U @ Vt, moved[:3, 3].copy()
 
     def all_within(self, tol_m: float, tol_rad: float) -> bool:
         """Every running daemon runs the mission (RUN: before it, the daemon has no goal and reports zero

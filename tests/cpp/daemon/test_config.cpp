@@ -255,12 +255,6 @@ TEST(DaemonConfig, MissingSectionsAndBadFiles) {
 }
 
 namespace {
-std::string readFile(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 // The shipped single-vehicle set written to scratch files, the vehicle file edited; returns the uvmsd
 // configuration to check.
 std::string hostileSet(const std::string& tag, const std::function<std::string(std::string)>& editVehicle,
