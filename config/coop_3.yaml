@@ -15,7 +15,9 @@ law: constrained
 output_scaling: true         # one common output scale factor s = min_i s_i (8.5)
 # Partner vehicle positions for the vehicle-distance task travel as coop_position_t (46 B) every
 # position_period and are used while younger than position_timeout (no oracle, algorithm.md 8.6).
-position_period: 1.0         # s
+# Every cycle here: a held position steps when the next one arrives, and so does the VVD reference
+# (at 1 s the velocity step no longer halves with dt, check 21, and the paper law ends at 26 mm).
+position_period: 0.01        # s
 position_timeout: 5.0        # s
 # A partner silent longer than exchange_timeout: fade out over transition_time into the object hold.
 exchange_timeout: 0.5        # s

@@ -140,7 +140,8 @@ def test_cli_coop_short_run_writes_outputs(tmp_path):
     assert s["bytes_per_exchange_message"] == 238
     assert s["steps"] == 400
     assert s["max_object_twist_mismatch"] <= 1e-9
-    assert s["exchange_messages_logged"] == 2 * 3 * 400
+    # proposal, scale and (position_period = dt in the shipped scenarios) position, per agent and cycle
+    assert s["exchange_messages_logged"] == 3 * 3 * 400
     assert (out / "log.lcm").is_file()
     for f in ("object_path.png", "cooperation.png", "agent_1/velocities.png", "agent_3/object_error.png"):
         assert (out / f).is_file(), f
@@ -149,7 +150,41 @@ def test_cli_coop_short_run_writes_outputs(tmp_path):
     for ev in lcm.EventLog(str(out / "log.lcm"), "r"):
         chans[ev.channel] = chans.get(ev.channel, 0) + 1
     assert chans["COOP_BAR_TWIST_EXT"] == 3 * 400 and chans["COOP_BAR_SCALE"] == 3 * 400
+    assert chans["COOP_BAR_POS"] == 3 * 400
     assert all(chans[f"UVMS_STATE_{i}"] == 400 for i in (1, 2, 3))
+
+
+def test_cli_coop_law_writes_the_comparison_keys(tmp_path):
+    out = tmp_path / "law"
+    args = ["sim", "coop", "--agents", "2", "--law", "constrained", "--out", str(out), "--duration", "3"]
+    assert main(args + ["--no-plots", "--quiet"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["law"] == "constrained"
+    for key in (
+        "time_to_1cm_s",
+        "min_joint_margin_rad",
+        "max_tilt_rad",
+        "max_safety_row_violation",
+        "final_safety_activations",
+        "speed_ratio",
+    ):
+        assert set(s[key]) == {"1", "2"}, key
+    assert all(v is None for v in s["time_to_1cm_s"].values())  # 3 s: still metres from the goal
+    assert set(s["final_safety_activations"]["1"]) == {
+        "joint_limits",
+        "manipulability",
+        "horizontal_attitude",
+        "vehicle_distance",
+    }
+    assert len(s["final_safety_activations"]["1"]["joint_limits"]) == 7
+    assert all(0.0 <= v <= 1.0 for v in s["max_tilt_rad"].values())
+    assert all(v >= 0.0 for v in s["max_safety_row_violation"].values())
+    assert s["bytes_per_position_message"] == 46
+    paper = tmp_path / "paper"
+    assert main(["sim", "coop", "--law", "paper", "--out", str(paper), "--duration", "3", "--no-plots", "--quiet"]) == 0
+    p = json.loads((paper / "summary.json").read_text())
+    assert p["law"] == "paper"
+    assert p["final_position_error_m"] != s["final_position_error_m"]
 
 
 def test_cli_coop_errors(tmp_path, capsys):
@@ -157,6 +192,8 @@ def test_cli_coop_errors(tmp_path, capsys):
     assert "no shipped scenario" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["sim", "coop", "--policy", "median", "--out", str(tmp_path / "y")])
+    with pytest.raises(SystemExit):
+        main(["sim", "coop", "--law", "one_run", "--out", str(tmp_path / "z")])
 
 
 @pytest.mark.parametrize("agents", [2, 3])
@@ -173,6 +210,6 @@ def test_shipped_scenarios_acceptance(tmp_path, agents):
     assert s["max_estimate_drift_m"] <= 0.01
     assert s["min_vehicle_distance_m"] >= s["vvd_min_distance_m"] - 0.05
     assert s["max_tilt_after_2s_rad"] <= s["tilt_bound_rad"] + 0.02
-    assert s["min_joint_margin_rad"] > 0.03
+    assert all(v > 0.03 for v in s["min_joint_margin_rad"].values())
     assert s["bytes_per_exchange_message"] == 70
     assert all(e["rejected"] == 0 and e["held"] == 0 for e in s["exchange"].values())

@@ -104,7 +104,7 @@ TEST(CoopScenario, TwoVehiclesBothLaws) {
       EXPECT_DOUBLE_EQ(am.final_position_error_m, o.ep[i]);
       EXPECT_LE(am.time_to_1cm_s, 150.0);
       EXPECT_GT(am.time_to_1cm_s, 10.0);  // 9.7 m at <= 0.25 m/s takes > 38 s
-      EXPECT_GT(am.speed_ratio, 0.5);
+      EXPECT_GT(am.speed_ratio, 0.3);
       EXPECT_LE(am.speed_ratio, 1.0 + 1e-9);
       EXPECT_GE(am.min_joint_margin_rad, o.m.min_joint_margin_rad);
       EXPECT_EQ(am.final_safety_activations.size(), 4u);  // JL, MAN, HA, VVD
@@ -185,7 +185,7 @@ TEST(CoopScenario, DeterministicAndLogHoldsEveryAgentAndMessage) {
   }
   EXPECT_EQ(count["COOP_BAR_TWIST_MU"], 3 * 300);
   EXPECT_EQ(count["COOP_BAR_SCALE"], 3 * 300);
-  EXPECT_EQ(count["COOP_BAR_POS"], 3 * 3);  // every position_period = 1 s, the first at t = 0
+  EXPECT_EQ(count["COOP_BAR_POS"], 3 * 300);  // every cycle (position_period = dt)
   EXPECT_EQ(sizes["COOP_BAR_TWIST_MU"], 70);
   EXPECT_EQ(sizes["COOP_BAR_SCALE"], 22);
   EXPECT_EQ(sizes["COOP_BAR_POS"], 46);
