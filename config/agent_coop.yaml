@@ -1,5 +1,5 @@
 # One cooperating agent of the MARIS scenario (algorithm.md 8, 5.11): every vehicle runs its own
-# Controller from this file (its own model, object-pose estimate and hierarchy) and the two-run scheme
+# Controller from this file (its own model, object-pose estimate and hierarchy) and the cooperative law
 # over these levels. Hierarchy: JL > MAN > HA > VVD > OBJ > VMM > damping, one action ramped in from the
 # empty action. The object frame is the tool frame of the vehicle's arm.
 vehicle: vehicle_single.yaml
@@ -16,7 +16,7 @@ tasks:
   - {name: horizontal_attitude, type: horizontal_attitude, max: 0.2, band: 0.1, gain: 0.5}
   - name: vehicle_distance            # 5.9, one row per partner slot of the context (absent slot: inactive)
     type: vehicle_distance
-    partners: 2                       # 2 slots: serves the 2- and the 3-vehicle scenarios
+    partners: 2                       # 2 slots: the 2- and 3-vehicle scenarios (more partners: an error)
     min_ratio: 0.6                    # d_m = 0.6 d(0), latched at the first cycle that sees the partner
     band: 0.3
     gain: 0.5

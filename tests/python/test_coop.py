@@ -181,7 +181,12 @@ def test_cli_coop_law_writes_the_comparison_keys(tmp_path):
     assert all(v >= 0.0 for v in s["max_safety_row_violation"].values())
     assert s["bytes_per_position_message"] == 46
     paper = tmp_path / "paper"
-    assert main(["sim", "coop", "--law", "paper", "--out", str(paper), "--duration", "3", "--no-plots", "--quiet"]) == 0
+    assert (
+        main(
+            ["sim", "coop", "--law", "paper", "--out", str(paper), "--duration", "3", "--no-plots", "--quiet"]
+        )
+        == 0
+    )
     p = json.loads((paper / "summary.json").read_text())
     assert p["law"] == "paper"
     assert p["final_position_error_m"] != s["final_position_error_m"]

@@ -78,8 +78,8 @@ struct AgentConfig {
   std::string object = "OBJ";        // object name (exchange channels COOP_<object>_*)
   PolicyParams policy;               // mean | weighted | projected, mu0, regularisations
   std::string object_level = "OBJ";  // hierarchy level of the object task (H is taken before it)
-  Law law = Law::Paper;              // the shipped default is chosen by measurement (config/README.md)
-  bool output_scaling = true;        // common output scale factor (8.5)
+  Law law = Law::Constrained;        // the shipped default, chosen by measurement (config/README.md)
+  bool output_scaling = true;        // common output scale (8.5); off: s_i = 1, the scale still carries c
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();  // |v| bounds
   bool has_goal = false;  // true: goal (of the object frame) overrides the mission's goal
   Isometry goal = Isometry::Identity();

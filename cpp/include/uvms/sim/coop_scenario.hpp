@@ -48,7 +48,7 @@ struct ScenarioConfig {
   std::string agent_config;  // absolute path of the agents' controller YAML
   std::string object = "OBJ";
   coop::PolicyParams policy;
-  coop::Law law = coop::Law::Paper;
+  coop::Law law = coop::Law::Constrained;  // the shipped default (config/README.md)
   bool output_scaling = true;
   double position_period = 1.0, position_timeout = 5.0;  // s (agent.hpp AgentConfig)
   double exchange_timeout = 0.5, transition_time = 1.0;  // s
