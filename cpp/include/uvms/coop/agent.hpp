@@ -118,7 +118,7 @@ struct AgentCycle {
   Matrix6 H = Matrix6::Identity();              // admissible subspace (projected policy; else I)
   Vector6 xc = Vector6::Zero();                 // common object twist (own half)
   int agents_combined = 0;                      // proposals in the combination (self included)
-  int partners_fresh = 0;                       // partners whose proposal of this cycle had arrived
+  int partners_fresh = 0;                       // partners whose proposal of combined_slot had arrived
   double own_scale = 1.0, scale = 1.0;          // s_i and the common s
   Vector qdot;                                  // commanded joint velocities (s applied)
   Vector6 v = Vector6::Zero();                  // commanded vehicle body twist (s applied)
