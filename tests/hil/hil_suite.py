@@ -14,6 +14,7 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "python"))
@@ -413,14 +414,148 @@ def test_fleet(r: HilRunner, args) -> str:
     )
 
 
-NO_DAEMON = {"realtime_loop", "fleet"}  # tests that start their own processes
+def _coop_fleet(args, name: str):
+    """Two cooperating daemons (config/uvmsd_coop_hil.yaml: weighted policy, agreement delay 1) on the
+    shipped scenario (config/coop_2.yaml: goal (8, 5, 1) m, 30 deg about X), started to RUN."""
+    from uvms.hil.fleet import HilFleet, fleet_scenario
+
+    out = Path(args.out) / name if args.out else Path(f"/tmp/uvms_hil_{name}")
+    f = HilFleet(
+        fleet_scenario(2),
+        out,
+        template=ROOT / "config" / "uvmsd_coop_hil.yaml",
+        backend=args.backend,
+        uvmsd=args.uvmsd,
+    )
+    expect(f.cooperative, "uvmsd_coop_hil.yaml has no cooperation section")
+    try:
+        f.start()
+        ok = False
+        for _ in range(int(round(10.0 / f.dt))):
+            f.step()
+            if all(v.mode == "RUN" for v in f.vehicles):
+                ok = True
+                break
+        expect(ok, f"daemons not in RUN within 10 s: {[v.mode for v in f.vehicles]}")
+    except BaseException:
+        f.stop()
+        raise
+    return f, out
+
+
+def _commanded_twists(f, agent: int) -> tuple[np.ndarray, np.ndarray]:
+    rec = f.records[agent]
+    return np.asarray(rec.t), np.asarray(rec.tool_twist)
+
+
+def test_fleet_coop(r: HilRunner, args) -> str:
+    """The paper's cooperative transport on two vehicles in hardware-in-the-loop: both daemons bring the
+    object within 1 cm / 0.01 rad by their own estimates, the object twists they command agree to 1e-9
+    in every cycle (the same common velocity from the same proposals), no heap allocation in any cycle."""
+    f, out = _coop_fleet(args, "fleet_coop")
+    try:
+        reached = f.run(args.mission_time, tol_m=0.01, tol_rad=0.01)
+        summ = f.summary()
+        (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+        expect(reached, f"objects not within 1 cm / 0.01 rad (own estimates): {summ['agents']}")
+        t, tw = _commanded_twists(f, 1)
+        expect(np.abs(tw).max() > 1e-3, "agent 1 commanded no object motion")
+        mismatch = summ["max_commanded_twist_mismatch"]
+        expect(mismatch <= 1e-9, f"commanded object twists differ by {mismatch:.3g} (> 1e-9)")
+        for k, a in summ["agents"].items():
+            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
+            expect(a["deadline_misses"] == 0, f"agent {k}: {a['deadline_misses']} deadline misses")
+            expect(a["cycles_reported"] == f.clock.seq + 1, f"agent {k}: {a['cycles_reported']} states")
+        for v in f.vehicles:
+            expect(v.status.coop_mode == "cooperating", f"agent {v.agent_id}: {v.status.coop_mode}")
+    finally:
+        rc = f.stop()
+    expect(rc == {1: 0, 2: 0}, f"uvmsd exit status {rc}")
+    a1, a2 = summ["agents"]["1"], summ["agents"]["2"]
+    return (
+        f"final_error_m={a1['final_position_error_m']:.4f},{a2['final_position_error_m']:.4f} "
+        f"final_error_rad={a1['final_orientation_error_rad']:.4f},{a2['final_orientation_error_rad']:.4f} "
+        f"time_to_1cm_s={a1['time_to_1cm_s']},{a2['time_to_1cm_s']} "
+        f"commanded_twist_mismatch={summ['max_commanded_twist_mismatch']:.2e} "
+        f"realised_twist_mismatch={summ['max_realised_twist_mismatch']:.2e} sim_s={summ['sim_time_s']:.1f} "
+        f"cycle_allocations={a1['cycle_allocations']},{a2['cycle_allocations']}"
+    )
+
+
+def test_fleet_coop_kill(r: HilRunner, args) -> str:
+    """A partner's daemon dies mid-transport (SIGKILL): the other fades its cooperation out once the
+    partner has been silent for exchange_timeout_s and holds the object within exchange_timeout_s +
+    fade_time_s, with no jump in its commanded object twist; the partner restarted, both cooperate again."""
+    f, out = _coop_fleet(args, "fleet_coop_kill")
+    coop = yaml.safe_load((ROOT / "config" / "uvmsd_coop_hil.yaml").read_text())["cooperation"]
+    timeout, fade = float(coop["exchange_timeout_s"]), float(coop["fade_time_s"])
+    v1 = f.vehicle(1)
+    try:
+        f.run(10.0, tol_m=0.0, tol_rad=0.0)  # mid-transport
+        expect(v1.status.coop_mode == "cooperating", f"agent 1 {v1.status.coop_mode} before the kill")
+        f.kill(2)
+        t_kill = f.t
+        modes = {}
+        for _ in range(int(round((timeout + fade + 1.0) / f.dt))):
+            f.step()
+            modes.setdefault(v1.status.coop_mode, f.t)
+        expect("holding_object" in modes, f"agent 1 never held the object: {modes}")
+        t_hold = modes["holding_object"] - t_kill
+        expect(
+            modes.get("fading_out", 1e9) - t_kill >= timeout - 1e-9,
+            f"agent 1 faded out {modes.get('fading_out', 0) - t_kill:.2f} s after the kill (< {timeout})",
+        )
+        expect(t_hold <= timeout + fade + 3 * f.dt, f"object hold {t_hold:.2f} s after the kill")
+        t, tw = _commanded_twists(f, 1)
+        before = (t > t_kill - 2.0) & (t <= t_kill)
+        after = t > t_kill
+        steps = np.linalg.norm(np.diff(tw, axis=0), axis=1)
+        typical = steps[before[1:]].max()
+        worst = steps[after[1:]].max()
+        # No jump: the fade's bell moves the command by at most pi/2 * dt / fade of its size per cycle.
+        bound = typical + np.pi / 2 * f.dt / fade * np.linalg.norm(tw[before], axis=1).max() * 1.5
+        expect(worst <= bound, f"commanded object twist stepped {worst:.3g} in one cycle (bound {bound:.3g})")
+        expect(np.linalg.norm(tw[-1]) <= 1e-9, f"object twist {np.linalg.norm(tw[-1]):.3g} while holding")
+        f.restart(2)
+        t_restart = f.t
+        ok = False
+        for _ in range(int(round(10.0 / f.dt))):
+            f.step()
+            if all(v.mode == "RUN" and v.status.coop_mode == "cooperating" for v in f.vehicles):
+                ok = True
+                break
+        expect(
+            ok, f"not cooperating again 10 s after the restart: {[v.status.coop_mode for v in f.vehicles]}"
+        )
+        t_resume = f.t - t_restart
+        summ = f.summary()
+        (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+        for k, a in summ["agents"].items():
+            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
+    finally:
+        rc = f.stop()
+    expect(rc == {1: 0, 2: 0}, f"uvmsd exit status {rc}")
+    return (
+        f"t_kill={t_kill:.2f} fading_out_after_s={modes.get('fading_out', 0) - t_kill:.2f} "
+        f"holding_after_s={t_hold:.2f} (timeout {timeout} + fade {fade}) max_twist_step={worst:.3g} "
+        f"(before the kill {typical:.3g}) cooperating_again_after_restart_s={t_resume:.2f}"
+    )
+
+
+NO_DAEMON = {
+    "realtime_loop",
+    "fleet",
+    "fleet_coop",
+    "fleet_coop_kill",
+}  # tests that start their own processes
 CONFIGS = {"dual_mission": "uvmsd_dual_hil.yaml"}  # daemon configuration per test (default uvmsd_hil.yaml)
 # Wall-clock behaviour is measured on the host kernel only: inside user-mode Linux the timer is emulated.
 HOST_KERNEL_ONLY = {"realtime_loop"}
-# The fleet runs on the userspace bus only: two daemons' cycles cost about 94 ms per period inside UML
-# (200 periods in 18.7 s, `uvmsctl hil coop --backend socketcan` on vcan0/vcan1 in the guest), which
-# would add two minutes to the SocketCAN suite; the fleet code is the same on both buses.
-UDPMC_ONLY = {"fleet"}
+# The independent fleet and the kill test run on the userspace bus only: two daemons' cycles cost about
+# 94 ms per period inside UML (200 periods in 18.7 s, `uvmsctl hil coop --backend socketcan` on
+# vcan0/vcan1 in the guest); the cooperative mission runs on both buses (real SocketCAN for the paper's
+# headline), the rest of the fleet code is the same on both.
+UDPMC_ONLY = {"fleet", "fleet_coop_kill"}
 
 TESTS = {
     "mission": test_mission,
@@ -435,6 +570,8 @@ TESTS = {
     "frame_overruns": test_frame_overruns,
     "realtime_loop": test_realtime_loop,
     "fleet": test_fleet,
+    "fleet_coop": test_fleet_coop,
+    "fleet_coop_kill": test_fleet_coop_kill,
 }
 
 
