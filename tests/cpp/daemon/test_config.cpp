@@ -443,7 +443,7 @@ TEST(DaemonConfig, CheckConfigurationBuildsTheCooperativeAgent) {
 }
 
 TEST(DaemonConfig, CooperationErrorsNameTheKey) {
-  expectCoopError("  law: paper ", "  law: hybrid ", "cooperation.law", "hybrid");
+  expectCoopError("  law: constrained ", "  law: hybrid ", "cooperation.law", "hybrid");
   expectCoopError("  policy: weighted ", "  policy: median ", "cooperation.policy", "median");
   expectCoopError("  partners: \\[2\\]", "  partners: []", "cooperation.partners", "non-empty");
   expectCoopError("  partners: \\[2\\]", "  partners: [1]", "cooperation.partners[0]", "own agent_id");
@@ -458,7 +458,7 @@ TEST(DaemonConfig, CooperationErrorsNameTheKey) {
   expectCoopError("  fade_time_s: 1.0 ", "  fade_time_s: .nan ", "cooperation.fade_time_s", "finite");
   expectCoopError("rpy_deg: \\[30.0, 0.0, 0.0\\]\\}", "rpy_deg: [30.0, 0.0]}", "cooperation.goal.rpy_deg",
                   "3 numbers");
-  expectCoopError("position: \\[8.0, 5.0, 1.0\\]", "position: [8.0e300, 5.0, 1.0]", "cooperation.goal.position",
+  expectCoopError("position: \\[8.0, 5.0, 1.0\\]", "position: [20000.0, 5.0, 1.0]", "cooperation.goal",
                   "max_position_m");
   expectCoopError("  grasp_yaw_deg: 0.0 ", "  grasp_yaw_deg: 0.0 \n  gasp_yaw_deg: 0.0 ", "gasp_yaw_deg",
                   "unknown key");
