@@ -15,8 +15,9 @@ law: constrained
 output_scaling: true         # one common output scale factor s = min_i s_i (8.5)
 # Partner vehicle positions for the vehicle-distance task travel as coop_position_t (46 B) every
 # position_period and are used while younger than position_timeout (no oracle, algorithm.md 8.6).
-# Every cycle here: a held position steps when the next one arrives, and so does the VVD reference
-# (at 1 s the velocity step no longer halves with dt, check 21, and the paper law ends at 26 mm).
+# Every cycle here: at 1 s the position (held, or extrapolated from the last two) steps when the next
+# message arrives, and so do the VVD reference and the command, whatever dt (check 21 fails,
+# config/README.md). Between messages the agent extrapolates from the last two (one cycle here).
 position_period: 0.01        # s
 position_timeout: 5.0        # s
 # A partner silent longer than exchange_timeout: fade out over transition_time into the object hold.

@@ -170,11 +170,16 @@ void CoopAgent::feedPartnerPositions(int32_t slot) noexcept {
   int fresh = 0;
   for (int k = 0; k < n; ++k) {
     const auto i = static_cast<std::size_t>(k);
-    PartnerPosition pp;
-    const bool have = exchange_->partnerPosition(k, slot, pp) &&
-                      static_cast<double>(slot - pp.seq) * cfg_.period <= cfg_.position_timeout;
+    PartnerPosition pp, prev;
+    const int n2 = exchange_->partnerPositions(k, slot, pp, prev);
+    const bool have = n2 > 0 && static_cast<double>(slot - pp.seq) * cfg_.period <= cfg_.position_timeout;
     partnerMissing_[i] = !have;
     partnerPos_[i] = have ? pp.position : Vector3::Zero();
+    // Between two messages the partner moves on: extrapolate with the velocity of the last two, so the
+    // distance task's reference does not step by a whole period of travel at every message.
+    if (have && n2 == 2 && cfg_.extrapolate_positions && pp.seq > prev.seq)
+      partnerPos_[i] += (pp.position - prev.position) *
+                        (static_cast<double>(slot - pp.seq) / static_cast<double>(pp.seq - prev.seq));
     fresh += have ? 1 : 0;
   }
   cyc_.partner_positions = fresh;

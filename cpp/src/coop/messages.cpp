@@ -515,6 +515,22 @@ int Exchange::freshScales(int32_t seq) const noexcept {
   return n;
 }
 
+int Exchange::partnerPositions(int k, int32_t before, PartnerPosition& newest,
+                               PartnerPosition& previous) const noexcept {
+  if (k < 0 || k >= numPartners_) return 0;
+  const Slot& s = slots_[static_cast<std::size_t>(k)];
+  const int64_t oldest = s.numPositions - std::min<int64_t>(s.numPositions, kExchangeHistory);
+  for (int64_t i = s.numPositions - 1; i >= oldest; --i) {
+    const auto r = static_cast<std::size_t>(i % kExchangeHistory);
+    if (s.positionSeq[r] >= before) continue;
+    newest = s.positions[r];
+    if (i - 1 < oldest) return 1;
+    previous = s.positions[static_cast<std::size_t>((i - 1) % kExchangeHistory)];
+    return 2;
+  }
+  return 0;
+}
+
 int32_t Exchange::newestProposalSeq(int k) const noexcept {
   if (k < 0 || k >= numPartners_) return -1;
   const Slot& s = slots_[static_cast<std::size_t>(k)];

@@ -71,6 +71,7 @@ ScenarioConfig loadScenario(const std::string& path) {
   root.checkPositive("position_period", c.position_period);
   c.position_timeout = root.getDouble("position_timeout", c.position_timeout);
   root.checkPositive("position_timeout", c.position_timeout);
+  c.extrapolate_positions = root.getBool("extrapolate_positions", c.extrapolate_positions);
   c.exchange_timeout = root.getDouble("exchange_timeout", c.exchange_timeout);
   root.checkPositive("exchange_timeout", c.exchange_timeout);
   c.transition_time = root.getDouble("transition_time", c.transition_time);
@@ -169,6 +170,7 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     ac.transition_time = cfg_.transition_time;
     ac.position_period = cfg_.position_period;
     ac.position_timeout = cfg_.position_timeout;
+    ac.extrapolate_positions = cfg_.extrapolate_positions;
     agents_.push_back(std::make_unique<CoopAgent>(ac));
     states_.push_back(coop::graspStartState(agents_.back()->model(), cfg_.object_start, ac.tool_to_object));
   }

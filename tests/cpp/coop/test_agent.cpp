@@ -458,6 +458,25 @@ TEST(CoopAgent, NonFiniteStateGivesZeroCommand) {
   EXPECT_EQ(p.agents[0]->sendProposal(la, 0.01), Status::NotConfigured);
 }
 
+TEST(CoopAgent, PartnerPositionsComeFromTheLinkAndAreExtrapolated) {
+  // position_period 1 s: the partner's positions of slots 0, 100 and 200 arrive; at slot 250 the
+  // vehicle-distance task sees p200 + (p200 - p100) * 50 / 100, the linear extrapolation.
+  Pair p(PolicyKind::Weighted);
+  AcousticMedium medium(AcousticParams{});
+  AcousticLink la(medium), lb(medium);
+  Vector3 sent[3];
+  for (int n = 0; n <= 250; ++n) {
+    if (n % 100 == 0) sent[n / 100] = p.states[1].wTv.translation();
+    ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
+  }
+  const tasks::TaskContext& ctx = p.agents[0]->controller().context();
+  EXPECT_EQ(p.agents[0]->last().partner_positions, 1);
+  const Vector3 expect = sent[2] + (sent[2] - sent[1]) * 0.5;
+  EXPECT_LE((ctx.partner_position[0] - expect).norm(), 1e-12);
+  EXPECT_GT((sent[2] - sent[1]).norm(), 1e-3);  // the partner did move
+  EXPECT_EQ(p.agents[0]->exchange().counters().positions_accepted, 3u);
+}
+
 TEST(CoopAgent, ConfigurationErrorsThrow) {
   AgentConfig ac;
   ac.mission_file = cfg("agent_coop.yaml");

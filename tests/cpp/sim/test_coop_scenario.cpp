@@ -196,6 +196,7 @@ TEST(CoopScenario, VehicleDistanceUsesThePositionsFromTheLink) {
   // the second cycle on), and the partner positions it uses are the ones sent, not the current states.
   ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
   sc.position_period = 0.5;
+  sc.extrapolate_positions = false;  // held: the test compares the position sent
   ScenarioOptions o;
   o.duration = 2.0;
   CoopScenario s(sc, o);

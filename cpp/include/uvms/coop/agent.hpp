@@ -104,6 +104,8 @@ struct AgentConfig {
   // message (coop_position_t, channel COOP_<object>_POS), never from an oracle.
   double position_period = 1.0;   // s between two position messages of this agent
   double position_timeout = 5.0;  // s: an older partner position is not used
+  // Between messages, extrapolate a partner's position linearly from its last two (false: hold it).
+  bool extrapolate_positions = true;
 };
 inline constexpr int kMaxAgreementDelay = 4;
 

@@ -170,6 +170,10 @@ class Exchange {
   int partnerId(int k) const noexcept { return slots_[static_cast<std::size_t>(k)].id; }
   int32_t newestProposalSeq(int k) const noexcept;
   bool partnerPosition(int k, int32_t before, PartnerPosition& out) const noexcept;
+  // The same and, when kept, the accepted position just before it (for a velocity estimate); returns
+  // how many of the two were found (0, 1 or 2).
+  int partnerPositions(int k, int32_t before, PartnerPosition& newest,
+                       PartnerPosition& previous) const noexcept;
 
   const ExchangeCounters& counters() const noexcept { return counters_; }
   void resetCounters() noexcept { counters_ = ExchangeCounters{}; }

@@ -13,6 +13,7 @@
 //   policy: mean|weighted|projected   mu0, mu_length_m, output_scaling, vehicle_velocity_max [6]
 //   law: paper|constrained       the cooperative law (agent.hpp Law)
 //   position_period, position_timeout, exchange_timeout, transition_time   [s] (agent.hpp AgentConfig)
+//   extrapolate_positions: true|false
 //   dt, duration                 [s]
 //   object_start: {position, rpy_deg}   goal: {position, rpy_deg}
 //   goal_tolerance_m, goal_tolerance_rad
@@ -51,6 +52,7 @@ struct ScenarioConfig {
   coop::Law law = coop::Law::Constrained;  // the shipped default (config/README.md)
   bool output_scaling = true;
   double position_period = 1.0, position_timeout = 5.0;  // s (agent.hpp AgentConfig)
+  bool extrapolate_positions = true;
   double exchange_timeout = 0.5, transition_time = 1.0;  // s
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
   double dt = 0.01;
