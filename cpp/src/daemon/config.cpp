@@ -10,8 +10,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "uvms/core/config_map.hpp"
 #include "uvms/coop/grasp.hpp"
+#include "uvms/core/config_map.hpp"
 
 namespace uvms::daemon {
 namespace {
@@ -170,17 +170,19 @@ void readCan(ConfigMap& can, CanConfig& k) {
   } else {
     if (!can.has("arms")) can.fail("arm", "missing (required: can.arm, or can.arms with one bus per arm)");
     if (!can.raw("arms").IsSequence() || can.raw("arms").size() == 0)
-      can.fail("arms", "must be a non-empty list of {arm, bus, joints, ...}, one per arm of the vehicle file");
+      can.fail("arms",
+               "must be a non-empty list of {arm, bus, joints, ...}, one per arm of the vehicle file");
     std::set<std::string> names;
     for (ConfigMap& a : can.childList("arms")) {
       k.arms.push_back(readArmDrives(a, true, nodes));
-      if (!names.insert(k.arms.back().arm).second) a.fail("arm", "arm '" + k.arms.back().arm + "' listed twice");
+      if (!names.insert(k.arms.back().arm).second)
+        a.fail("arm", "arm '" + k.arms.back().arm + "' listed twice");
     }
   }
   if (k.numJoints() > kMaxJoints)
     can.fail(k.arms.size() == 1 ? (can.has("arm") ? "arm.joints" : "arms") : "arms",
-             "at most " + std::to_string(kMaxJoints) + " joints in all (got " + std::to_string(k.numJoints()) +
-                 ")");
+             "at most " + std::to_string(kMaxJoints) + " joints in all (got " +
+                 std::to_string(k.numJoints()) + ")");
   if (!can.has("thrusters"))
     can.fail("thrusters", "missing (required; node ids come from the vehicle file's thrusters)");
   ConfigMap thr = can.child("thrusters");

@@ -185,8 +185,7 @@ void DaemonCore::applySupervisor(const SupervisorSample& s, double t) noexcept {
                      .toRotationMatrix();
     layer_.setGoal(g);
   }
-  if (s.command == supervisor_command_t::SET_ACTION && s.action >= 0)
-    (void)layer_.setAction(s.action, t);
+  if (s.command == supervisor_command_t::SET_ACTION && s.action >= 0) (void)layer_.setAction(s.action, t);
   switch (s.command) {
     case supervisor_command_t::RUN:
       run_requested_ = true;

@@ -36,7 +36,10 @@ std::string checkConfiguration(const std::string& path) {
   const DriveLayout drives = resolveDrives(c, ctl.model(), act.layout);
   std::ostringstream o;
   o << path << ": OK: agent " << c.agent_id << ", " << c.rate_hz << " Hz, "
-    << (c.lockstep ? "lockstep" : c.utc_clock ? "utc" : "monotonic") << " clock, " << ctl.model().nq() << " joints on ";
+    << (c.lockstep    ? "lockstep"
+        : c.utc_clock ? "utc"
+                      : "monotonic")
+    << " clock, " << ctl.model().nq() << " joints on ";
   for (std::size_t i = 0; i < c.can.arms.size(); ++i) {
     const ArmDrivesConfig& g = c.can.arms[i];
     o << (i ? ", " : "") << (g.arm.empty() ? "" : "arm " + g.arm + ": ")
@@ -57,8 +60,8 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   if (opt_.lockstep >= 0) cfg_.lockstep = opt_.lockstep == 1;
   if (opt_.lockstep == 0) cfg_.utc_clock = false;
   if (cfg_.cooperation.enabled && !cfg_.lockstep && !cfg_.utc_clock)
-    throw std::invalid_argument(cfg_.source +
-                                ": clock.mode: --monotonic: cooperation needs the shared utc or lockstep clock");
+    throw std::invalid_argument(
+        cfg_.source + ": clock.mode: --monotonic: cooperation needs the shared utc or lockstep clock");
   if (cfg_.cooperation.enabled) {
     agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_));
     exchange_link_ = std::make_unique<HandoffLink>(handoff_);
@@ -70,8 +73,7 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   const control::Controller& ctl = layer_->controller();
   actuation_ = loadActuation(cfg_, ctl);
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
-  hardware_ =
-      std::make_unique<CanopenHardware>(cfg_, ctl.model(), actuation_.layout, opt_.bus_override);
+  hardware_ = std::make_unique<CanopenHardware>(cfg_, ctl.model(), actuation_.layout, opt_.bus_override);
   if (cfg_.lockstep) {
     auto c = std::make_unique<LockstepClock>();
     lockstep_ = c.get();
@@ -81,8 +83,8 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   } else {
     clock_ = std::make_unique<MonotonicClock>();
   }
-  core_ = std::make_unique<DaemonCore>(cfg_.core, *layer_, *hardware_, *allocation_,
-                                       actuation_.controller, handoff_);
+  core_ = std::make_unique<DaemonCore>(cfg_.core, *layer_, *hardware_, *allocation_, actuation_.controller,
+                                       handoff_);
 }
 
 Daemon::~Daemon() {

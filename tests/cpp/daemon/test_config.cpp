@@ -7,8 +7,8 @@
 #include <regex>
 #include <sstream>
 #include <string>
-#include <utility>
 #include <typeinfo>
+#include <utility>
 #include <vector>
 
 #include "support/temp_path.hpp"
@@ -450,9 +450,10 @@ TEST(DaemonConfig, CooperationErrorsNameTheKey) {
   expectCoopError("  partners: \\[2\\]", "  partners: [2, 2]", "cooperation.partners[1]", "duplicate");
   expectCoopError("  partners: \\[2\\]", "  partners: [2, 3, 4, 5, 6, 7, 8, 9]", "cooperation.partners",
                   "at most 7");
-  expectCoopError("  exchange_timeout_s: 0.5 ", "  exchange_timeout_s: 0.01 ", "cooperation.exchange_timeout_s",
-                  "agreement_delay + 1");
-  expectCoopError("  agreement_delay: 1 ", "  agreement_delay: 9 ", "cooperation.agreement_delay", "must be in");
+  expectCoopError("  exchange_timeout_s: 0.5 ", "  exchange_timeout_s: 0.01 ",
+                  "cooperation.exchange_timeout_s", "agreement_delay + 1");
+  expectCoopError("  agreement_delay: 1 ", "  agreement_delay: 9 ", "cooperation.agreement_delay",
+                  "must be in");
   expectCoopError("  mu0: 1.0e-3 ", "  mu0: -1 ", "cooperation.mu0", "> 0");
   expectCoopError("  object: BAR ", "  object: B-R ", "cooperation.object", "letters, digits");
   expectCoopError("  fade_time_s: 1.0 ", "  fade_time_s: .nan ", "cooperation.fade_time_s", "finite");
@@ -468,12 +469,13 @@ TEST(DaemonConfig, CooperationErrorsNameTheKey) {
 
 TEST(DaemonConfig, MorePartnersThanVehicleDistanceSlotsIsAnError) {
   // config/agent_coop.yaml's vehicle-distance task has two partner slots.
-  std::string text = std::regex_replace(shippedCoop(), std::regex("  partners: \\[2\\]"), "  partners: [2, 3, 4]",
-                                        std::regex_constants::format_first_only);
+  std::string text = std::regex_replace(shippedCoop(), std::regex("  partners: \\[2\\]"),
+                                        "  partners: [2, 3, 4]", std::regex_constants::format_first_only);
   const std::string path = uvms::testing::tempPath("uvmsd_coop_4.yaml");
   {
     std::ofstream f(path);
-    f << std::regex_replace(text, std::regex("mission: agent_coop.yaml"), "mission: " + kConfig + "/agent_coop.yaml");
+    f << std::regex_replace(text, std::regex("mission: agent_coop.yaml"),
+                            "mission: " + kConfig + "/agent_coop.yaml");
   }
   try {
     checkConfiguration(path);

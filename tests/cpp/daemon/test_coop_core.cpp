@@ -206,7 +206,8 @@ TEST(CoopCoreFade, SilentPartnerFadesIntoObjectHoldAndBack) {
 }
 
 TEST(CoopCoreAlloc, CooperativeCycleDoesNotAllocate) {
-  for (coop::PolicyKind p : {coop::PolicyKind::Mean, coop::PolicyKind::Weighted, coop::PolicyKind::Projected}) {
+  for (coop::PolicyKind p :
+       {coop::PolicyKind::Mean, coop::PolicyKind::Weighted, coop::PolicyKind::Projected}) {
     Vehicle a(1, 2, 0.0, p), b(2, 1, 180.0, p);
     int k = 0;
     auto both = [&](bool deliver) {

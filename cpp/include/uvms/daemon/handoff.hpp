@@ -86,7 +86,7 @@ struct CycleSample {
   // frame the object task drives to the goal, algorithm.md 6), which are sent too (closed-chain check).
   double tool_position[3] = {}, tool_orientation[4] = {1, 0, 0, 0};
   double tool_twist[6] = {};  // commanded object (tool-frame) twist J qdot + S v on <w>
-  int n_tool_estimates = 0;  // 0 with one arm, else one per arm
+  int n_tool_estimates = 0;   // 0 with one arm, else one per arm
   double tool_estimate_position[kMaxArms][3] = {}, tool_estimate_orientation[kMaxArms][4] = {};
   double constraint_residual = 0.0;  // two arms: |Ja qdot_a - Jb qdot_b| of the joint command (eqs. 1-3)
   double goal_position_error[3] = {}, goal_orientation_error[3] = {};
