@@ -27,22 +27,27 @@ std::string shipped() {
   return ss.str();
 }
 
-// Replace the first match of `pattern` in the shipped configuration and expect a load error that names
-// the key and the problem.
-void expectError(const std::string& pattern, const std::string& replacement, const std::string& key,
-                 const std::string& problem) {
-  const std::string text = std::regex_replace(shipped(), std::regex(pattern), replacement,
-                                              std::regex_constants::format_first_only);
-  ASSERT_NE(text, shipped()) << "pattern not found: " << pattern;
+// Replace the first match of `pattern` in a configuration text and expect a load error (of the text as
+// file `source`) that names the key and the problem.
+void expectErrorIn(const std::string& base, const std::string& source, const std::string& pattern,
+                   const std::string& replacement, const std::string& key, const std::string& problem) {
+  const std::string text =
+      std::regex_replace(base, std::regex(pattern), replacement, std::regex_constants::format_first_only);
+  ASSERT_NE(text, base) << "pattern not found: " << pattern;
   try {
-    loadDaemonConfigString(text, "test.yaml", kConfig);
+    loadDaemonConfigString(text, source, kConfig);
     FAIL() << "accepted: " << pattern << " -> " << replacement;
   } catch (const std::invalid_argument& e) {
     const std::string m = e.what();
-    EXPECT_NE(m.find("test.yaml: "), std::string::npos) << m;
+    EXPECT_NE(m.find(source + ": "), std::string::npos) << m;
     EXPECT_NE(m.find(key), std::string::npos) << m;
     EXPECT_NE(m.find(problem), std::string::npos) << m;
   }
+}
+// The same on the shipped single-vehicle configuration.
+void expectError(const std::string& pattern, const std::string& replacement, const std::string& key,
+                 const std::string& problem) {
+  expectErrorIn(shipped(), "test.yaml", pattern, replacement, key, problem);
 }
 }  // namespace
 
@@ -401,18 +406,7 @@ std::string shippedCoop() {
 }
 void expectCoopError(const std::string& pattern, const std::string& replacement, const std::string& key,
                      const std::string& problem) {
-  const std::string text = std::regex_replace(shippedCoop(), std::regex(pattern), replacement,
-                                              std::regex_constants::format_first_only);
-  ASSERT_NE(text, shippedCoop()) << "pattern not found: " << pattern;
-  try {
-    loadDaemonConfigString(text, "coop.yaml", kConfig);
-    FAIL() << "accepted: " << pattern << " -> " << replacement;
-  } catch (const std::invalid_argument& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find("coop.yaml: "), std::string::npos) << m;
-    EXPECT_NE(m.find(key), std::string::npos) << m;
-    EXPECT_NE(m.find(problem), std::string::npos) << m;
-  }
+  expectErrorIn(shippedCoop(), "coop.yaml", pattern, replacement, key, problem);
 }
 }  // namespace
 
