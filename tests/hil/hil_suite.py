@@ -485,7 +485,8 @@ def test_fleet_coop(r: HilRunner, args) -> str:
 def test_fleet_coop_kill(r: HilRunner, args) -> str:
     """A partner's daemon dies mid-transport (SIGKILL): the other fades its cooperation out once the
     partner has been silent for exchange_timeout_s and holds the object within exchange_timeout_s +
-    fade_time_s, with no jump in its commanded object twist; the partner restarted, both cooperate again."""
+    fade_time_s, with no jump in its commanded object twist; the partner restarted, both cooperate again
+    and bring the object to the goal."""
     f, out = _coop_fleet(args, "fleet_coop_kill")
     coop = yaml.safe_load((ROOT / "config" / "uvmsd_coop_hil.yaml").read_text())["cooperation"]
     timeout, fade = float(coop["exchange_timeout_s"]), float(coop["fade_time_s"])
@@ -528,7 +529,10 @@ def test_fleet_coop_kill(r: HilRunner, args) -> str:
             ok, f"not cooperating again 10 s after the restart: {[v.status.coop_mode for v in f.vehicles]}"
         )
         t_resume = f.t - t_restart
+        # ... and the transport goes on to the goal.
+        reached = f.run(args.mission_time, tol_m=0.01, tol_rad=0.01)
         summ = f.summary()
+        expect(reached, f"objects not within 1 cm / 0.01 rad after the restart: {summ['agents']}")
         (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
         for k, a in summ["agents"].items():
             expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
@@ -538,7 +542,8 @@ def test_fleet_coop_kill(r: HilRunner, args) -> str:
     return (
         f"t_kill={t_kill:.2f} fading_out_after_s={modes.get('fading_out', 0) - t_kill:.2f} "
         f"holding_after_s={t_hold:.2f} (timeout {timeout} + fade {fade}) max_twist_step={worst:.3g} "
-        f"(before the kill {typical:.3g}) cooperating_again_after_restart_s={t_resume:.2f}"
+        f"(before the kill {typical:.3g}) cooperating_again_after_restart_s={t_resume:.2f} "
+        f"goal_reached_at_s={f.t:.2f}"
     )
 
 
