@@ -90,8 +90,7 @@ def test_uvmsctl_sim_single_reports_the_key(tmp_path, name, file, edit, message)
 
 @pytest.mark.parametrize("name, file, edit, message", CASES, ids=[c[0] for c in CASES])
 def test_uvmsd_check_config_reports_the_key(tmp_path, name, file, edit, message):
-    if not os.access(UVMSD, os.X_OK):
-        pytest.skip(f"{UVMSD} not built")
+    assert os.access(UVMSD, os.X_OK), f"uvmsd not built at {UVMSD} (./dev.sh build)"
     d = hostile_copy(tmp_path, file, edit)
     r = run(str(UVMSD), "--check-config", str(d / "uvmsd_single.yaml"))
     assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
@@ -99,8 +98,7 @@ def test_uvmsd_check_config_reports_the_key(tmp_path, name, file, edit, message)
 
 
 def test_uvmsd_check_config_accepts_the_shipped_files():
-    if not os.access(UVMSD, os.X_OK):
-        pytest.skip(f"{UVMSD} not built")
+    assert os.access(UVMSD, os.X_OK), f"uvmsd not built at {UVMSD} (./dev.sh build)"
     r = run(str(UVMSD), "--check-config", str(CONFIG / "uvmsd_single.yaml"))
     assert r.returncode == 0 and "OK" in r.stdout, r.stdout + r.stderr
 
