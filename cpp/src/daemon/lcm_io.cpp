@@ -148,7 +148,7 @@ void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t 
     dispatch(channel, data, size);
   } catch (const std::exception&) {
     try {
-      reject(channel, "malformed (decoding failed)");
+      reject(channel, "could not be handled (rejected)");
     } catch (...) {
       counters_.rejected.fetch_add(1);
     }

@@ -102,9 +102,6 @@ struct CooperationConfig {
   double position_timeout_s = 5.0;
 };
 
-// The agent configuration of a cooperating daemon (mission file, id, period and the section above).
-coop::AgentConfig agentConfig(const struct DaemonConfig& c);
-
 struct DaemonConfig {
   std::string source;  // the configuration file
   int agent_id = 0;
@@ -123,6 +120,10 @@ struct DaemonConfig {
 };
 
 DaemonConfig loadDaemonConfig(const std::string& path);
+
+// The agent configuration of a cooperating daemon: its mission file, agent id and control period and
+// the cooperation section.
+coop::AgentConfig agentConfig(const DaemonConfig& c);
 DaemonConfig loadDaemonConfigString(const std::string& yaml, const std::string& source,
                                     const std::string& base_dir);
 

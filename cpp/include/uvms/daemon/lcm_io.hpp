@@ -61,8 +61,8 @@ class LcmIo {
   void notify() noexcept;
 
   // Handle one raw incoming message (the LCM callback; public so tests can feed bytes directly). Never
-  // throws: a message whose decoding throws (the generated decoders throw on hostile array or string
-  // lengths) is counted and rejected as malformed.
+  // throws: every decode goes through decodeGuarded (decode_guard.hpp, which rejects what the generated
+  // decoders throw on); anything else thrown while handling is caught here, counted and rejected.
   void handleRaw(const std::string& channel, const void* data, std::size_t size) noexcept;
   // Publish what the control thread queued (called by the I/O thread; public for tests).
   void flushOutgoing();
