@@ -132,6 +132,18 @@ def test_unreachable_goal_ends_with_reached_false(tmp_path, goal, why):
     assert all(math.isfinite(v) for v in (s["final_position_error_m"], s["max_velocity_step"]))
 
 
+def test_strict_exit_status(tmp_path):
+    """--strict makes a run that ends short of its goal exit 3; a reached goal still exits 0."""
+    args = ("sim", "single", "--no-plots", "--quiet", "--strict", "--duration", "2")
+    r = run_cli(*args, "--out", str(tmp_path / "short"))
+    assert r.returncode == 3 and "goal NOT reached" in r.stderr, r.stderr
+    assert json.loads((tmp_path / "short" / "summary.json").read_text())["reached"] is False
+    r = run_cli(
+        "sim", "coop", "--no-plots", "--quiet", "--strict", "--duration", "2", "--out", str(tmp_path / "c")
+    )
+    assert r.returncode == 3 and "goal NOT reached" in r.stderr, r.stderr
+
+
 def test_limit_violating_start_is_rejected(tmp_path):
     cfg_dir = Path(__file__).resolve().parents[2] / "config"
     mission = (cfg_dir / "mission_single.yaml").read_text()

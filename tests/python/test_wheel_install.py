@@ -106,8 +106,12 @@ def test_core_without_the_extras(venv, tmp_path):
     )
     r = run(venv, "python", "-c", code, cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+    # without the [plot] extra a run still writes its log and summary, and says how to get the plots
     r = run(venv, "uvmsctl", "sim", "single", "--out", "o", "--duration", "1", cwd=tmp_path)
-    assert r.returncode == 1 and "pip install 'uvms[plot]'" in r.stderr and "--no-plots" in r.stderr
+    assert r.returncode == 0 and "note: no plots" in r.stderr and "pip install 'uvms[plot]'" in r.stderr
+    assert (tmp_path / "o" / "summary.json").is_file() and not list((tmp_path / "o").glob("*.png"))
+    r = run(venv, "uvmsctl", "plot", str(tmp_path / "o" / "log.lcm"), "--out", "p", cwd=tmp_path)
+    assert r.returncode == 1 and "pip install 'uvms[plot]'" in r.stderr, r.stderr
     r = run(venv, "python", "-c", "import uvms.hil", cwd=tmp_path)
     assert r.returncode == 1 and "pip install 'uvms[hil]'" in r.stderr, r.stderr
     r = run(venv, "uvmsctl", "hil", "coop", "--out", "h", cwd=tmp_path)

@@ -9,8 +9,9 @@ from pathlib import Path
 
 #: Exit status of ``uvmsctl``: 0 the command completed, 1 a configuration, start, goal or run error
 #: (message on stderr), 2 a usage error or a configuration file that does not validate
-#: (``check-config``), 3 a mission that ended without reaching its goal (``sim`` and ``hil`` runs exit 0
-#: then and say so on stderr and in summary.json, reached: false), 130 interrupted (Ctrl-C).
+#: (``check-config``), 3 a mission that ended without reaching its goal when run with ``--strict`` (without
+#: it ``sim`` and ``hil`` runs exit 0 then and say so on stderr and in summary.json, reached: false),
+#: 130 interrupted (Ctrl-C).
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_NOT_REACHED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
@@ -18,6 +19,26 @@ def error(message: str) -> None:
     """``uvmsctl: error: <message>`` on stderr (the form argparse uses for usage errors)."""
     sys.stdout.flush()
     print(f"uvmsctl: error: {message}", file=sys.stderr)
+
+
+def note(message: str) -> None:
+    """``uvmsctl: note: <message>`` on stderr: something the user should know that is not an error."""
+    sys.stdout.flush()
+    print(f"uvmsctl: note: {message}", file=sys.stderr)
+
+
+def add_strict_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help=f"exit with status {EXIT_NOT_REACHED} when the goal is not reached (default: 0, and reached: "
+        "false in summary.json)",
+    )
+
+
+def not_reached_status(args: argparse.Namespace) -> int:
+    """The exit status of a run that completed without reaching its goal."""
+    return EXIT_NOT_REACHED if getattr(args, "strict", False) else EXIT_OK
 
 
 def positive_float(text: str) -> float:

@@ -18,8 +18,18 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .common import EXIT_ERROR, EXIT_OK, EXIT_USAGE, add_goal_option, error, positive_float
+from .common import (
+    EXIT_ERROR,
+    EXIT_OK,
+    EXIT_USAGE,
+    add_goal_option,
+    add_strict_option,
+    error,
+    not_reached_status,
+    positive_float,
+)
 from .extras import require
+from .progress import Progress
 
 NETNS_SETUP = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo"
 
@@ -60,6 +70,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--scenario", type=Path, help="cooperative scenario YAML (default: config/coop_<N>.yaml)")
     p.add_argument("--tolerance", nargs=2, type=positive_float, default=(0.01, 0.01), metavar=("M", "RAD"))
     p.add_argument("--uvmsd", type=Path, help="uvmsd binary (default: the build tree's)")
+    add_strict_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress and no report")
     p.set_defaults(func=run_hil_coop)
     return p
@@ -155,6 +166,7 @@ def run_hil_coop(args: argparse.Namespace) -> int:
     tol_m, tol_rad = args.tolerance
     try:  # the daemons are stopped whatever happens (they would wait for the clock forever)
         f.start()
+        progress = Progress(enabled=not args.quiet)
         reached = f.run(
             args.duration,
             tol_m,
@@ -162,7 +174,9 @@ def run_hil_coop(args: argparse.Namespace) -> int:
             kill_agent=args.kill_agent,
             kill_at_s=args.kill_at,
             restart_at_s=args.restart_at,
+            progress=lambda done, total, t: progress.update(done, total, t, "COOPERATE"),
         )
+        progress.close()
         summ = f.summary(tol_m, tol_rad)
         # The same scenario in the simulation, for as long: how far apart the two runs end (a kill has no
         # counterpart in the simulation).
@@ -205,4 +219,5 @@ def run_hil_coop(args: argparse.Namespace) -> int:
             f"{tol_m} m / {tol_rad} rad): summary.json has reached: false",
             file=sys.stderr,
         )
+        return not_reached_status(args)
     return EXIT_OK

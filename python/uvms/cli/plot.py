@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_ERROR, EXIT_OK, error
-from .extras import require
+from .common import EXIT_ERROR, EXIT_OK, error, note
+from .extras import missing, require
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -24,6 +24,22 @@ def import_plot():
     """uvms.plot, or False (after a message naming the ``plot`` extra) when matplotlib is missing."""
     if not require("plot", "plotting"):
         return False
+    from .. import plot
+
+    return plot
+
+
+def plots_if_available(no_plots: bool):
+    """The plotting module for a run that writes plots as a by-product: None with --no-plots, and None
+    after a note (not an error: the log and summary.json are still written) when matplotlib is missing."""
+    if no_plots:
+        return None
+    gone = missing("plot")
+    if gone:
+        note(
+            f"no plots: {', '.join(gone)} is not installed (pip install 'uvms[plot]', then uvmsctl plot LOG)"
+        )
+        return None
     from .. import plot
 
     return plot

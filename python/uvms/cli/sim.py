@@ -13,7 +13,18 @@ import json
 import sys
 from pathlib import Path
 
-from .common import EXIT_ERROR, EXIT_OK, EXIT_USAGE, add_goal_option, error, make_out_dir, positive_float
+from .common import (
+    EXIT_ERROR,
+    EXIT_OK,
+    EXIT_USAGE,
+    add_goal_option,
+    add_strict_option,
+    error,
+    make_out_dir,
+    not_reached_status,
+    positive_float,
+)
+from .plot import plots_if_available
 from .progress import Progress
 
 
@@ -70,7 +81,12 @@ def add_run_options(
             action="store_true",
             help="instantaneous phase switches (discontinuous baseline, for tests)",
         )
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (no plotting extra needed)")
+    p.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="skip the PNG plots (without the [plot] extra they are skipped with a note)",
+    )
+    add_strict_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress output and no report")
 
 
@@ -115,9 +131,7 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
     """Runs one agent's mission and writes log.lcm, summary.json and the plots into args.out."""
     from .. import sim, summary
 
-    plot = None if args.no_plots else _plot_module()
-    if plot is False:
-        return EXIT_ERROR
+    plot = plots_if_available(args.no_plots)
     out: Path = args.out
     if not make_out_dir(out):
         return EXIT_ERROR
@@ -190,14 +204,8 @@ def run_sim(scenario: str, args: argparse.Namespace) -> int:
     else:
         sys.stdout.flush()
         print(f"uvmsctl: goal NOT reached: {_why_not_reached(s, rec, summ)}", file=sys.stderr)
+        return not_reached_status(args)
     return EXIT_OK
-
-
-def _plot_module():
-    """uvms.plot, or False after a message naming the ``plot`` extra when matplotlib is missing."""
-    from .plot import import_plot
-
-    return import_plot()
 
 
 # ------------------------------------------------------------------------------------------------ coop
@@ -250,8 +258,7 @@ def run_coop(args: argparse.Namespace) -> int:
     if args.dt is not None and args.duration is not None and args.dt > args.duration:
         error(f"--dt ({args.dt}) is longer than --duration ({args.duration})")
         return EXIT_USAGE
-    if not args.no_plots and _plot_module() is False:
-        return EXIT_ERROR
+    plots = plots_if_available(args.no_plots) is not None
     out: Path = args.out
     if not make_out_dir(out):
         return EXIT_ERROR
@@ -276,7 +283,7 @@ def run_coop(args: argparse.Namespace) -> int:
     say = None if args.quiet else (lambda text: print(f"  {text}", flush=True))
     if say is not None:
         say(f"simulated in {run.wall_time_s:.1f} s, log written in {run.log_time_s:.1f} s: {log_path}")
-    summary_path, files = run.write(out, plots=not args.no_plots, say=say)
+    summary_path, files = run.write(out, plots=plots, say=say)
     s = run.summary()
     if not args.quiet:
         print(
@@ -315,4 +322,5 @@ def run_coop(args: argparse.Namespace) -> int:
             "uvmsctl: goal NOT reached by every agent within the tolerance (summary.json has reached: false)",
             file=sys.stderr,
         )
+        return not_reached_status(args)
     return EXIT_OK
