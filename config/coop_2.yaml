@@ -23,6 +23,20 @@ position_timeout: 5.0        # s
 # A partner silent longer than exchange_timeout: fade out over transition_time into the object hold.
 exchange_timeout: 0.5        # s
 transition_time: 1.0         # s
+# Shared object estimate (README "Cooperation over a real link"): each agent sends its own estimate of the
+# object pose (navigation + forward kinematics, coop_estimate_t, 70 B) every estimate_period and moves a
+# correction of its estimate towards the mean of everybody's with this time constant, so the agents steer
+# one estimate and stop fighting over their navigation errors. estimate_period 0: not shared.
+estimate_period: 1.0         # s
+estimate_time_constant: 2.0  # s
+# Over a link slower or later than the control cycle (link below) the agents run the delayed exchange:
+# the common velocity of slot k combines the proposals of slot k - d (d covers the link's delay), each
+# carried forward by the change of the object task's reference since (predicted partner proposals,
+# config/README.md); false: hold them as they came (for comparison).
+predict_partners: true
+# A partner silent for this many of its message intervals (+ the link's delay) fades the agents out
+# into the object hold; never less than exchange_timeout.
+exchange_timeout_intervals: 4.0
 # The object is rigid and the grasps are stiff (the paper's closed chain): after every step the
 # vehicles are placed so that every arm holds the one object, as in the hardware-in-the-loop fleet.
 # false: each agent integrates its own kinematics and the grasp frames drift apart (a few mm).
@@ -42,6 +56,9 @@ link:
   seed: 1                    # acoustic only
 # Agent i grasps the object rotated by grasp_yaw_deg about the object z axis; its vehicle starts
 # where its arm at the nominal posture q0 holds that grasp (vehicle b faces vehicle a).
+# nav_position_bias_m: the error of the vehicle's navigation (it reports its origin that far from where it
+# is; nav_position_drift_mps adds a drift): a few mm, as a USBL-aided INS after convergence. The agents
+# steer their estimates, so without the shared estimate they end half their disagreement off the goal.
 agents:
-  - {id: 1, grasp_yaw_deg: 0.0}
-  - {id: 2, grasp_yaw_deg: 180.0}
+  - {id: 1, grasp_yaw_deg: 0.0, nav_position_bias_m: [0.003, -0.002, 0.001]}
+  - {id: 2, grasp_yaw_deg: 180.0, nav_position_bias_m: [-0.002, 0.003, -0.001]}

@@ -23,6 +23,20 @@ position_timeout: 5.0        # s
 # A partner silent longer than exchange_timeout: fade out over transition_time into the object hold.
 exchange_timeout: 0.5        # s
 transition_time: 1.0         # s
+# Shared object estimate (README "Cooperation over a real link"): each agent sends its own estimate of the
+# object pose (navigation + forward kinematics, coop_estimate_t, 70 B) every estimate_period and moves a
+# correction of its estimate towards the mean of everybody's with this time constant, so the agents steer
+# one estimate and stop fighting over their navigation errors. estimate_period 0: not shared.
+estimate_period: 1.0         # s
+estimate_time_constant: 2.0  # s
+# Over a link slower or later than the control cycle (link below) the agents run the delayed exchange:
+# the common velocity of slot k combines the proposals of slot k - d (d covers the link's delay), each
+# carried forward by the change of the object task's reference since (predicted partner proposals,
+# config/README.md); false: hold them as they came (for comparison).
+predict_partners: true
+# A partner silent for this many of its message intervals (+ the link's delay) fades the agents out
+# into the object hold; never less than exchange_timeout.
+exchange_timeout_intervals: 4.0
 # The object is rigid and the grasps are stiff (the paper's closed chain): after every step the
 # vehicles are placed so that every arm holds the one object, as in the hardware-in-the-loop fleet.
 # false: each agent integrates its own kinematics and the grasp frames drift apart (a few mm).
@@ -44,6 +58,6 @@ link:
 # where its arm at the nominal posture q0 holds that grasp (three vehicles 120 deg apart; with
 # 0/120/240 deg agent 1's wrist hits its joint limits rolling the object about X and the run is slower).
 agents:
-  - {id: 1, grasp_yaw_deg: 90.0}
-  - {id: 2, grasp_yaw_deg: 210.0}
-  - {id: 3, grasp_yaw_deg: 330.0}
+  - {id: 1, grasp_yaw_deg: 90.0, nav_position_bias_m: [0.003, -0.002, 0.001]}
+  - {id: 2, grasp_yaw_deg: 210.0, nav_position_bias_m: [-0.002, 0.003, -0.001]}
+  - {id: 3, grasp_yaw_deg: 330.0, nav_position_bias_m: [0.001, 0.001, 0.002]}

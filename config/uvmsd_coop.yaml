@@ -118,3 +118,5 @@ cooperation:                        # the kinematic layer is the cooperative age
   agreement_delay: 1                # the common velocity of cycle k combines every agent's proposal of k - 1
   position_period_s: 1.0            # own vehicle position to the partners (vehicle-distance task)
   position_timeout_s: 5.0           # an older partner position is not used
+  estimate_period_s: 1.0            # own object-pose estimate to the partners (shared estimate; 0: off)
+  estimate_time_constant_s: 2.0     # convergence of the correction towards the team's mean estimate

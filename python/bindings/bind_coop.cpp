@@ -82,6 +82,11 @@ py::dict metricsDict(const CoopScenario& s) {
   d["max_object_twist_mismatch"] = m.max_object_twist_mismatch;
   d["max_estimate_drift_m"] = m.max_estimate_drift_m;
   d["max_estimate_drift_rad"] = m.max_estimate_drift_rad;
+  d["final_estimate_disagreement_m"] = m.final_estimate_disagreement_m;
+  d["final_estimate_disagreement_rad"] = m.final_estimate_disagreement_rad;
+  d["max_object_stretch_m"] = m.max_object_stretch_m;
+  d["agreement_delay_cycles"] = s.agreementDelay();
+  d["exchange_timeout_s"] = s.exchangeTimeout();
   d["min_vehicle_distance_m"] = m.min_vehicle_distance_m;
   d["vvd_min_distance_m"] = m.vvd_min_distance_m;
   d["max_tilt_after_2s_rad"] = m.max_tilt_after_2s_rad;
@@ -113,6 +118,10 @@ py::dict agentMetricsDict(const CoopScenario& s, int i) {
   d["min_joint_margin_rad"] = m.min_joint_margin_rad;
   d["max_tilt_rad"] = m.max_tilt_rad;
   d["max_safety_row_violation"] = m.max_safety_row_violation;
+  d["time_in_hold_s"] = m.time_in_hold_s;
+  d["bytes_sent"] = m.bytes_sent;
+  d["true_final_position_error_m"] = m.true_final_position_error_m;
+  d["true_final_orientation_error_rad"] = m.true_final_orientation_error_rad;
   py::dict v;
   v["task"] = m.violation_task >= 0 ? c.task(m.violation_task).name() : std::string();
   v["row"] = m.violation_row;
@@ -149,6 +158,7 @@ py::dict recordsDict(const CoopScenario& s, int i) {
   d["partner_positions"] = Eigen::VectorXi(r.partner_positions.head(n));
   d["mode"] = Eigen::VectorXi(r.mode.head(n));
   d["fade"] = Vector(r.fade.head(n));
+  d["true_object_position"] = cols(r.true_object_position, n);
   const CoopAgent& a = s.agent(i);
   d["exchange"] = countersDict(a.exchange().counters());
   d["link"] = linkDict(s.link(i).counters());

@@ -8,6 +8,7 @@
 #include "uvms/icat/bells.hpp"
 #include "uvms/icat/hierarchy.hpp"
 #include "uvms/icat/two_run.hpp"
+#include "uvms/model/lie.hpp"
 
 namespace uvms::coop {
 
@@ -59,6 +60,27 @@ void checkTiming(const AgentConfig& c, const std::string& where) {
     throw std::invalid_argument(where + "agreement_delay must be in 0.." +
                                 std::to_string(kMaxAgreementDelay) + " (got " +
                                 std::to_string(c.agreement_delay) + ")");
+  if (!c.delayed_exchange && c.agreement_delay > kMaxSyncAgreementDelay)
+    throw std::invalid_argument(where + "agreement_delay above " + std::to_string(kMaxSyncAgreementDelay) +
+                                " needs the delayed exchange");
+  if (c.delayed_exchange && c.agreement_delay < 1)
+    throw std::invalid_argument(where + "the delayed exchange needs agreement_delay >= 1 (a message sent after "
+                                        "coordinate() reaches the partners in a later cycle)");
+  if (!(std::isfinite(c.estimate_period) && c.estimate_period >= 0.0))
+    throw std::invalid_argument(where + "estimate_period must be finite and >= 0");
+  if (c.estimate_period > 0.0 && !(std::isfinite(c.estimate_time_constant) && c.estimate_time_constant > 0.0))
+    throw std::invalid_argument(where + "estimate_time_constant must be finite and > 0");
+  if (c.schedule.count < 1 || c.schedule.index < 0 || c.schedule.index >= c.schedule.count)
+    throw std::invalid_argument(where + "schedule: index must be in 0..count-1");
+}
+
+// The correction c = [dp; dr] of an estimate, applied at the object's own origin: p + dp, exp(dr) R (a
+// rotation about the world origin would move a distant object by |p| |dr|). exp(-dr) undoes exp(dr).
+Isometry corrected(const Isometry& wTo, const Vector6& c) noexcept {
+  Isometry out = wTo;
+  out.translation() += c.head<3>();
+  out.linear() = expSO3(c.tail<3>()) * wTo.linear();
+  return out;
 }
 
 }  // namespace
@@ -148,6 +170,13 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   for (auto& p : ownHist_) p.seq = -1;
   ownScaleSeq_.fill(-1);
   ownScale_.fill(1.0);
+  // The slots a combined proposal can be old (a partner silent longer fades out) and a partner estimate
+  // can lag behind its arrival.
+  const double horizon = std::max(cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0);
+  history_ = static_cast<int>(std::ceil(horizon / cfg.period)) + cfg.agreement_delay + 2;
+  xrefHist_.assign(static_cast<std::size_t>(history_), Vector6::Zero());
+  ownPoseHist_.assign(static_cast<std::size_t>(history_), Isometry::Identity());
+  histSlot_.assign(static_cast<std::size_t>(history_), -1);
 }
 
 CoopAgent::~CoopAgent() = default;
@@ -159,8 +188,14 @@ const UvmsModel& CoopAgent::model() const noexcept {
 Status CoopAgent::setGoal(const Isometry& wTo_goal) noexcept {
   if (!wTo_goal.matrix().allFinite()) return Status::NonFiniteInput;
   goal_ = wTo_goal;
-  ctrl_->setGoal(goal_ * cfg_.tool_to_object.inverse());
+  applyGoal();
   return Status::Ok;
+}
+
+// The object task steers the corrected estimate to the goal, i.e. the own estimate to the goal with the
+// correction undone.
+void CoopAgent::applyGoal() noexcept {
+  ctrl_->setGoal(corrected(goal_, -cyc_.estimate_correction) * cfg_.tool_to_object.inverse());
 }
 
 Status CoopAgent::fail(Status s) noexcept {
@@ -173,6 +208,58 @@ Status CoopAgent::fail(Status s) noexcept {
   optimised_ = false;
   coordinated_ = false;
   return s;
+}
+
+void CoopAgent::keepOwnProposal(int32_t slot) noexcept {
+  Proposal& own = ownHist_[static_cast<std::size_t>(ownSent_ % kOwnHistory)];
+  own.agent_id = cfg_.id;
+  own.seq = slot;
+  own.xdot = cyc_.xstar;
+  own.mu = cyc_.mu;
+  own.H = cyc_.H;
+  ++ownSent_;
+}
+
+int CoopAgent::historyIndex(int32_t slot) const noexcept {
+  if (slot < 0) return -1;
+  const auto i = static_cast<std::size_t>(slot % history_);
+  return histSlot_[i] == slot ? static_cast<int>(i) : -1;
+}
+
+// The predicted partner proposal: every combined proposal of slot n_j moved to this slot by the change of
+// the object task's reference since n_j (own included, so every agent combines the same predictions).
+void CoopAgent::predictProposals(int n) noexcept {
+  const int now = historyIndex(cyc_.slot);
+  if (now < 0) return;
+  const Vector6& xrefNow = xrefHist_[static_cast<std::size_t>(now)];
+  for (int j = 0; j < n; ++j) {
+    Proposal& p = gathered_[static_cast<std::size_t>(j)];
+    const int then = historyIndex(p.seq);
+    if (then >= 0) p.xdot += xrefNow - xrefHist_[static_cast<std::size_t>(then)];
+  }
+}
+
+// Target: the mean over the agents of (their estimate of slot n_j) - (own estimate of slot n_j), self
+// contributing 0; C follows it with a first-order filter (exact discretisation), so it never jumps.
+void CoopAgent::updateEstimateCorrection() noexcept {
+  if (cfg_.estimate_period <= 0.0) return;
+  Vector6 target = Vector6::Zero();
+  int shared = 0;
+  for (int k = 0; k < exchange_->numPartners(); ++k) {
+    PartnerEstimate e;
+    if (!exchange_->partnerEstimate(k, e)) continue;
+    const int h = historyIndex(e.seq);
+    if (h < 0) continue;  // older than the history, or a slot this agent has not been through
+    const Isometry& own = ownPoseHist_[static_cast<std::size_t>(h)];
+    target.head<3>() += e.position - own.translation();
+    target.tail<3>() += versorLemma(own.linear(), expSO3(e.rotation));
+    ++shared;
+  }
+  cyc_.estimates_shared = shared;
+  if (shared == 0) return;  // keep the correction as it is until there is news
+  target /= static_cast<double>(shared + 1);
+  const double a = 1.0 - std::exp(-cfg_.period / cfg_.estimate_time_constant);
+  cyc_.estimate_correction += a * (target - cyc_.estimate_correction);
 }
 
 int CoopAgent::ownEntry(int32_t slot) const noexcept {
@@ -219,6 +306,8 @@ Status CoopAgent::optimise(double t, const UvmsState& state, int32_t slot) noexc
   lastSlot_ = slot;
   if (firstSlot_ < 0) firstSlot_ = slot;
   feedPartnerPositions(slot);
+  updateEstimateCorrection();
+  if (cfg_.estimate_period > 0.0) applyGoal();
   Status s = ctrl_->prepare(t, state);
   if (!ok(s)) return fail(s);
   const UvmsData& d = ctrl_->data();
@@ -242,7 +331,12 @@ Status CoopAgent::optimise(double t, const UvmsState& state, int32_t slot) noexc
   }
   if (!cyc_.xstar.allFinite()) return fail(Status::NonFiniteInput);
   cyc_.xref = ctrl_->taskOutput(objectTask_).reference.head<6>();
-  cyc_.object_pose = arm.wTt * cfg_.tool_to_object;
+  cyc_.own_object_pose = arm.wTt * cfg_.tool_to_object;
+  cyc_.object_pose = corrected(cyc_.own_object_pose, cyc_.estimate_correction);
+  const auto hi = static_cast<std::size_t>(slot % history_);
+  histSlot_[hi] = slot;
+  xrefHist_[hi] = cyc_.xref;
+  ownPoseHist_[hi] = cyc_.own_object_pose;
   cyc_.mu = cfg_.policy.kind == PolicyKind::Mean
                 ? 1.0
                 : computeMu(cyc_.xref, cyc_.xstar, cfg_.policy.mu0, cfg_.policy.mu_length_m);
@@ -253,23 +347,23 @@ Status CoopAgent::optimise(double t, const UvmsState& state, int32_t slot) noexc
   } else {
     cyc_.H.setIdentity();
   }
-  Proposal& own = ownHist_[static_cast<std::size_t>(slot % kOwnHistory)];
+  Proposal own;
   own.agent_id = cfg_.id;
   own.seq = slot;
   own.xdot = cyc_.xstar;
   own.mu = cyc_.mu;
   own.H = cyc_.H;
   s = exchange_->packProposal(own);
-  if (!ok(s)) {
-    own.seq = -1;  // never combine what could not be sent
-    return fail(s);
-  }
+  if (!ok(s)) return fail(s);  // never combine what could not be sent
+  // Synchronous: every cycle's proposal goes out now. Delayed: only a due cycle's, with its scale.
+  if (!delayed()) keepOwnProposal(slot);
   optimised_ = true;
   return Status::Ok;
 }
 
 Status CoopAgent::sendProposal(Link& link, double t) noexcept {
   if (!optimised_) return Status::NotConfigured;
+  if (delayed()) return Status::Ok;  // goes with the scale (sendScale)
   return link.send(exchange_->twistChannel().c_str(), exchange_->proposalBytes(), exchange_->proposalSize(),
                    t);
 }
@@ -277,15 +371,33 @@ Status CoopAgent::sendProposal(Link& link, double t) noexcept {
 Status CoopAgent::sendPosition(Link& link, double t) noexcept {
   if (!optimised_) return Status::NotConfigured;
   const int32_t slot = cyc_.slot;
-  // Due when position_period has elapsed on the slot clock (half a period of tolerance for rounding).
+  // Due when position_period has elapsed on the slot clock (half a period of tolerance for rounding);
+  // over a slow link only in a cycle in which this agent may transmit.
   if (lastPositionSlot_ >= 0 &&
       static_cast<double>(slot - lastPositionSlot_) * cfg_.period < cfg_.position_period - 0.5 * cfg_.period)
     return Status::Ok;
+  if (delayed() && !cfg_.schedule.due(slot)) return Status::Ok;
   Status s = exchange_->packPosition(slot, cyc_.t, ctrl_->data().state.wTv.translation());
   if (!ok(s)) return s;
   s = link.send(exchange_->positionChannel().c_str(), exchange_->positionBytes(), exchange_->positionSize(),
                 t);
   if (ok(s)) lastPositionSlot_ = slot;  // a failed send is retried in the next cycle
+  return s;
+}
+
+Status CoopAgent::sendEstimate(Link& link, double t) noexcept {
+  if (!optimised_) return Status::NotConfigured;
+  if (cfg_.estimate_period <= 0.0) return Status::Ok;
+  const int32_t slot = cyc_.slot;
+  if (lastEstimateSlot_ >= 0 &&
+      static_cast<double>(slot - lastEstimateSlot_) * cfg_.period < cfg_.estimate_period - 0.5 * cfg_.period)
+    return Status::Ok;
+  if (delayed() && !cfg_.schedule.due(slot)) return Status::Ok;
+  // The own estimate (not the corrected one): the partners compare it with theirs of the same slot.
+  Status s = exchange_->packEstimate(slot, cyc_.t, cyc_.own_object_pose);
+  if (!ok(s)) return s;
+  s = link.send(exchange_->estimateChannel().c_str(), exchange_->estimateBytes(), exchange_->estimateSize(), t);
+  if (ok(s)) lastEstimateSlot_ = slot;
   return s;
 }
 
@@ -361,8 +473,12 @@ Status CoopAgent::coordinate() noexcept {
     const int n = exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self);
     cyc_.agents_combined = n;
     cyc_.partners_fresh = exchange_->freshProposals(combined);
+    if (delayed() && cfg_.predict_partners) predictProposals(n);
     const Status s = coord_->combine(gathered_.data(), n, self, cyc_.xc);
     if (!ok(s)) return fail(s);
+    // Over a slow link a partner may not have spoken yet for seconds: until everybody has, every agent
+    // agrees on standing still (instead of each moving on its own proposal).
+    if (delayed() && n < exchange_->numAgents()) cyc_.xc.setZero();
   }
   Status s = retune();
   if (!ok(s)) return fail(s);
@@ -374,17 +490,33 @@ Status CoopAgent::coordinate() noexcept {
   }
   // The fade factor enters the scale that the partners see, so they fade together with this agent.
   cyc_.own_scale = cyc_.fade * si;
-  const auto h = static_cast<std::size_t>(cyc_.slot % kOwnHistory);
-  ownScaleSeq_[h] = cyc_.slot;
-  ownScale_[h] = cyc_.own_scale;
   s = exchange_->packScale(cyc_.slot, cyc_.own_scale);
   if (!ok(s)) return fail(s);
+  if (!delayed()) keepOwnScale();
   coordinated_ = true;
   return Status::Ok;
 }
 
+void CoopAgent::keepOwnScale() noexcept {
+  const auto h = static_cast<std::size_t>(ownScalesSent_ % kOwnHistory);
+  ownScaleSeq_[h] = cyc_.slot;
+  ownScale_[h] = cyc_.own_scale;
+  ++ownScalesSent_;
+}
+
 Status CoopAgent::sendScale(Link& link, double t) noexcept {
   if (!coordinated_) return Status::NotConfigured;
+  if (delayed()) {
+    // A due cycle sends its proposal and its scale; only what was sent is combined (by everybody).
+    if (!cfg_.schedule.due(cyc_.slot)) return Status::Ok;
+    Status s = link.send(exchange_->twistChannel().c_str(), exchange_->proposalBytes(),
+                         exchange_->proposalSize(), t);
+    if (!ok(s)) return s;
+    keepOwnProposal(cyc_.slot);
+    s = link.send(exchange_->scaleChannel().c_str(), exchange_->scaleBytes(), exchange_->scaleSize(), t);
+    if (ok(s)) keepOwnScale();
+    return s;
+  }
   // Without output scaling the fade still travels as the scale (it is what keeps the agents together).
   return link.send(exchange_->scaleChannel().c_str(), exchange_->scaleBytes(), exchange_->scaleSize(), t);
 }
@@ -400,7 +532,9 @@ Status CoopAgent::finish() noexcept {
     if (q >= 0 && q <= combined && (best < 0 || q > ownScaleSeq_[static_cast<std::size_t>(best)])) best = i;
   }
   if (best >= 0) own = ownScale_[static_cast<std::size_t>(best)];
-  const double s = exchange_->commonScale(combined, own);
+  double s = exchange_->commonScale(combined, own);
+  // Delayed: the partners see this agent's scale only later; its own limits (and its fade) hold now.
+  if (delayed()) s = std::min(s, cyc_.own_scale);
   cyc_.scale = s;
   const int nq = ctrl_->model().nq();
   cyc_.qdot = s * qdotRaw_;
@@ -420,6 +554,7 @@ Status CoopAgent::cycle(double t, const UvmsState& state, int32_t slot, Link& li
   if (!ok(s)) return s;
   sendProposal(link, t);
   sendPosition(link, t);
+  sendEstimate(link, t);
   receive(link, t);
   s = coordinate();
   if (!ok(s)) return s;

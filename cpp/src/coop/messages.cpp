@@ -5,11 +5,14 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <uvms_msgs/coop_estimate_t.hpp>
 #include <uvms_msgs/coop_position_t.hpp>
 #include <uvms_msgs/coop_scale_t.hpp>
 #include <uvms_msgs/coop_twist_ext_t.hpp>
 #include <uvms_msgs/coop_twist_mu_t.hpp>
 #include <uvms_msgs/coop_twist_t.hpp>
+
+#include "uvms/model/lie.hpp"
 
 namespace uvms::coop {
 
@@ -108,6 +111,10 @@ int positionEncodedSize() noexcept {
   return uvms_msgs::coop_position_t{}.getEncodedSize();
 }
 
+int estimateEncodedSize() noexcept {
+  return uvms_msgs::coop_estimate_t{}.getEncodedSize();
+}
+
 void packUpper(const Matrix6& H, double* out21) noexcept {
   int k = 0;
   for (int i = 0; i < 6; ++i)
@@ -185,6 +192,23 @@ int encodePosition(const PartnerPosition& in, uint8_t* buf, int cap) noexcept {
   return m.encode(buf, 0, cap);
 }
 
+int encodeEstimate(const PartnerEstimate& in, uint8_t* buf, int cap) noexcept {
+  if (in.agent_id < 0 || in.agent_id > 32767 || in.seq < 0 || !std::isfinite(in.t) ||
+      !in.position.allFinite() || !in.rotation.allFinite() || in.position.norm() > kMaxPositionNorm ||
+      in.rotation.norm() > kMaxRotationNorm)
+    return -1;
+  uvms_msgs::coop_estimate_t m;
+  m.agent_id = static_cast<int16_t>(in.agent_id);
+  m.seq = in.seq;
+  m.t = in.t;
+  for (int i = 0; i < 3; ++i) {
+    m.position[i] = in.position(i);
+    m.rotation[i] = in.rotation(i);
+  }
+  if (m.getEncodedSize() > cap) return -1;
+  return m.encode(buf, 0, cap);
+}
+
 Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
   const std::string where = "coop exchange: ";
   if (!validObjectName(cfg.object))
@@ -235,6 +259,7 @@ Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
   }
   scaleChannel_ = base + "SCALE";
   positionChannel_ = base + "POS";
+  estimateChannel_ = base + "EST";
 }
 
 int Exchange::partnerIndex(int id) const noexcept {
@@ -319,16 +344,37 @@ Status Exchange::packPosition(int32_t seq, double t, const Vector3& position) no
   return Status::Ok;
 }
 
+Status Exchange::packEstimate(int32_t seq, double t, const Isometry& wTo) noexcept {
+  PartnerEstimate e;
+  e.agent_id = cfg_.self_id;
+  e.seq = seq;
+  e.t = t;
+  e.position = wTo.translation();
+  e.rotation = logSO3(wTo.linear());
+  const int n = encodeEstimate(e, txEstimate_.data(), kMaxMessageBytes);
+  if (n < 0) {
+    txEstimateSize_ = 0;
+    return wTo.matrix().allFinite() && std::isfinite(t) ? Status::InvalidArgument : Status::NonFiniteInput;
+  }
+  txEstimateSize_ = n;
+  return Status::Ok;
+}
+
 Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) noexcept {
   if (channel == nullptr || data == nullptr || size < 0) return count(Verdict::Malformed);
   const bool isTwist = std::strcmp(channel, twistChannel_.c_str()) == 0;
   const bool isScale = !isTwist && std::strcmp(channel, scaleChannel_.c_str()) == 0;
   const bool isPosition = !isTwist && !isScale && std::strcmp(channel, positionChannel_.c_str()) == 0;
-  if (!isTwist && !isScale && !isPosition) return count(Verdict::UnknownChannel);
+  const bool isEstimate =
+      !isTwist && !isScale && !isPosition && std::strcmp(channel, estimateChannel_.c_str()) == 0;
+  if (!isTwist && !isScale && !isPosition && !isEstimate) return count(Verdict::UnknownChannel);
 
   int64_t expectedFp = 0;
   int expectedSize = 0;
-  if (isPosition) {
+  if (isEstimate) {
+    expectedFp = uvms_msgs::coop_estimate_t::getHash();
+    expectedSize = estimateEncodedSize();
+  } else if (isPosition) {
     expectedFp = uvms_msgs::coop_position_t::getHash();
     expectedSize = positionEncodedSize();
   } else if (isScale) {
@@ -357,7 +403,18 @@ Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) no
   Proposal p;
   double scale = 1.0;
   PartnerPosition pos;
-  if (isPosition) {
+  PartnerEstimate est;
+  if (isEstimate) {
+    uvms_msgs::coop_estimate_t m;
+    if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
+    id = m.agent_id;
+    seq = m.seq;
+    est.t = m.t;
+    for (int i = 0; i < 3; ++i) {
+      est.position(i) = m.position[i];
+      est.rotation(i) = m.rotation[i];
+    }
+  } else if (isPosition) {
     uvms_msgs::coop_position_t m;
     if (m.decode(data, 0, size) != size) return count(Verdict::Malformed);
     id = m.agent_id;
@@ -410,6 +467,21 @@ Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) no
   // Checked after the form of each payload (finite, valid), before anything is stored.
   const bool tooFarAhead = expected_ >= 0 && int64_t(seq) > int64_t(expected_) + int64_t(cfg_.max_lead_slots);
   Slot& s = slots_[static_cast<std::size_t>(k)];
+  if (isEstimate) {
+    if (!std::isfinite(est.t) || !est.position.allFinite() || !est.rotation.allFinite())
+      return count(Verdict::NonFinite);
+    if (seq < 0 || est.position.norm() > kMaxPositionNorm || est.rotation.norm() > kMaxRotationNorm)
+      return count(Verdict::InvalidValue);
+    if (tooFarAhead) return count(Verdict::OutOfBounds);
+    if (s.numEstimates > 0 && seq == s.estimate.seq) return count(Verdict::Duplicate);
+    if (s.numEstimates > 0 && seq < s.estimate.seq) return count(Verdict::OutOfOrder);
+    est.agent_id = id;
+    est.seq = seq;
+    s.estimate = est;
+    ++s.numEstimates;
+    ++counters_.estimates_accepted;
+    return count(Verdict::Accepted);
+  }
   if (isPosition) {
     if (!std::isfinite(pos.t) || !pos.position.allFinite()) return count(Verdict::NonFinite);
     if (seq < 0 || pos.position.norm() > kMaxPositionNorm) return count(Verdict::InvalidValue);
@@ -552,6 +624,14 @@ int Exchange::partnerPositions(int k, int32_t before, PartnerPosition& newest,
     return 2;
   }
   return 0;
+}
+
+bool Exchange::partnerEstimate(int k, PartnerEstimate& out) const noexcept {
+  if (k < 0 || k >= numPartners_) return false;
+  const Slot& s = slots_[static_cast<std::size_t>(k)];
+  if (s.numEstimates == 0) return false;
+  out = s.estimate;
+  return true;
 }
 
 int32_t Exchange::newestProposalSeq(int k) const noexcept {

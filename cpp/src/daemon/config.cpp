@@ -227,7 +227,7 @@ void readCan(ConfigMap& can, CanConfig& k) {
 void readCooperation(ConfigMap& n, DaemonConfig& c) {
   n.checkKeys({"object", "law", "policy", "mu0", "mu_length_m", "output_scaling", "vehicle_velocity_max",
                "grasp_yaw_deg", "goal", "partners", "exchange_timeout_s", "fade_time_s", "agreement_delay",
-               "position_period_s", "position_timeout_s"});
+               "position_period_s", "position_timeout_s", "estimate_period_s", "estimate_time_constant_s"});
   CooperationConfig& k = c.cooperation;
   k.enabled = true;
   k.object = nonEmpty(n, "object", k.object);
@@ -279,7 +279,7 @@ void readCooperation(ConfigMap& n, DaemonConfig& c) {
   }
   k.exchange_timeout_s = positive(n, "exchange_timeout_s", k.exchange_timeout_s);
   k.fade_time_s = positive(n, "fade_time_s", k.fade_time_s);
-  k.agreement_delay = intIn(n, "agreement_delay", k.agreement_delay, 0, coop::kMaxAgreementDelay);
+  k.agreement_delay = intIn(n, "agreement_delay", k.agreement_delay, 0, coop::kMaxSyncAgreementDelay);
   k.position_period_s = positive(n, "position_period_s", k.position_period_s);
   k.position_timeout_s = positive(n, "position_timeout_s", k.position_timeout_s);
   if (k.exchange_timeout_s < (k.agreement_delay + 1) * c.period())
@@ -287,6 +287,8 @@ void readCooperation(ConfigMap& n, DaemonConfig& c) {
                                      fmt((k.agreement_delay + 1) * c.period()) + " s)");
   if (k.position_timeout_s <= k.position_period_s)
     n.fail("position_timeout_s", "must exceed position_period_s");
+  k.estimate_period_s = nonNegative(n, "estimate_period_s", k.estimate_period_s);
+  k.estimate_time_constant_s = positive(n, "estimate_time_constant_s", k.estimate_time_constant_s);
 }
 
 void readCore(ConfigMap& root, DaemonConfig& c) {
@@ -491,6 +493,8 @@ coop::AgentConfig agentConfig(const DaemonConfig& c) {
   a.transition_time = k.fade_time_s;
   a.position_period = k.position_period_s;
   a.position_timeout = k.position_timeout_s;
+  a.estimate_period = k.estimate_period_s;
+  a.estimate_time_constant = k.estimate_time_constant_s;
   return a;
 }
 

@@ -77,6 +77,13 @@ ScenarioConfig loadScenario(const std::string& path) {
   root.checkPositive("exchange_timeout", c.exchange_timeout);
   c.transition_time = root.getDouble("transition_time", c.transition_time);
   root.checkNonNegative("transition_time", c.transition_time);
+  c.estimate_period = root.getDouble("estimate_period", c.estimate_period);
+  root.checkNonNegative("estimate_period", c.estimate_period);
+  c.estimate_time_constant = root.getDouble("estimate_time_constant", c.estimate_time_constant);
+  root.checkPositive("estimate_time_constant", c.estimate_time_constant);
+  c.predict_partners = root.getBool("predict_partners", c.predict_partners);
+  c.exchange_timeout_intervals = root.getDouble("exchange_timeout_intervals", c.exchange_timeout_intervals);
+  root.checkPositive("exchange_timeout_intervals", c.exchange_timeout_intervals);
   const Vector vmax = root.getVector("vehicle_velocity_max", 6, c.vehicle_velocity_max);
   for (int i = 0; i < 6; ++i)
     if (!(vmax(i) > 0.0) || !std::isfinite(vmax(i)))
@@ -118,6 +125,12 @@ ScenarioConfig loadScenario(const std::string& path) {
     for (const auto& o : c.agents)
       if (o.id == sa.id) a.fail("id", "duplicate agent id " + std::to_string(sa.id));
     sa.grasp_yaw_deg = a.getDouble("grasp_yaw_deg", 0.0);
+    sa.nav_position_bias_m = a.getVector("nav_position_bias_m", 3, Vector::Zero(3));
+    sa.nav_position_drift_mps = a.getVector("nav_position_drift_mps", 3, Vector::Zero(3));
+    if (!sa.nav_position_bias_m.allFinite() || sa.nav_position_bias_m.norm() > 10.0)
+      a.fail("nav_position_bias_m", "must be finite and at most 10 m long");
+    if (!sa.nav_position_drift_mps.allFinite() || sa.nav_position_drift_mps.norm() > 0.1)
+      a.fail("nav_position_drift_mps", "must be finite and at most 0.1 m/s long");
     a.finish();
     c.agents.push_back(sa);
   }
@@ -147,6 +160,21 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
   const int N = static_cast<int>(cfg_.agents.size());
 
+  // Exchange timing from the link: synchronous (the paper) on an LCM memq:// link; otherwise the delayed
+  // exchange, combining the proposals of slot k - d with d covering the link's delay (air time of the
+  // largest exchange message included) plus the cycle in which the message is sent.
+  double interval = cfg_.dt;
+  if (cfg_.link != "memq") {
+    const double bytes = coop::encodedSize(cfg_.policy.kind) + coop::scaleEncodedSize();
+    const double air = cfg_.acoustic.bitrate_bps > 0.0 ? 8.0 * bytes / cfg_.acoustic.bitrate_bps : 0.0;
+    agreementDelay_ = static_cast<int>(std::ceil((cfg_.acoustic.latency_s + air) / cfg_.dt - 1e-9)) + 1;
+    if (agreementDelay_ > coop::kMaxAgreementDelay)
+      throw std::invalid_argument(where + "link: the delay of " + std::to_string(agreementDelay_) +
+                                  " cycles exceeds " + std::to_string(coop::kMaxAgreementDelay));
+  }
+  exchangeTimeout_ = std::max(cfg_.exchange_timeout, cfg_.exchange_timeout_intervals * interval +
+                                                         static_cast<double>(agreementDelay_) * cfg_.dt);
+
   // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
   // at the object start pose rotated by grasp_yaw about the object z axis.
   for (int i = 0; i < N; ++i) {
@@ -164,10 +192,17 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     ac.goal = goal_;
     ac.tool_to_object =
         coop::graspRotation(cfg_.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * kPi / 180.0);
-    // Synchronous cycle (algorithm.md 8.2): slot = step index, no agreement delay.
+    // slot = step index; synchronous (algorithm.md 8.2) or delayed (agent.hpp).
     ac.period = cfg_.dt;
-    ac.agreement_delay = 0;
-    ac.exchange_timeout = cfg_.exchange_timeout;
+    ac.agreement_delay = agreementDelay_;
+    ac.delayed_exchange = agreementDelay_ > 0;
+    ac.predict_partners = cfg_.predict_partners;
+    ac.schedule.cycle_s = cfg_.dt;
+    ac.schedule.index = i;
+    ac.schedule.count = N;
+    ac.estimate_period = cfg_.estimate_period;
+    ac.estimate_time_constant = cfg_.estimate_time_constant;
+    ac.exchange_timeout = exchangeTimeout_;
     ac.transition_time = cfg_.transition_time;
     ac.position_period = cfg_.position_period;
     ac.position_timeout = cfg_.position_timeout;
@@ -177,6 +212,9 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     kin_.emplace_back(agents_.back()->model());
     toolToObject_.push_back(ac.tool_to_object);
   }
+  measured_ = states_;
+  stretch_.assign(static_cast<std::size_t>(N * N), Vector3::Zero());
+  holdCycles_.assign(static_cast<std::size_t>(N), 0);
   // Bounds for the metrics, from the parsed tasks (as the controller uses them): the tilt bound of the
   // horizontal-attitude task (none: no bound, +inf); d_m of the vehicle-distance task is latched in the
   // first cycles and read in record(). Inequality tasks are the safety rows of the metrics.
@@ -232,6 +270,7 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     r.partner_positions.setZero(total_);
     r.mode.setZero(total_);
     r.fade.setZero(total_);
+    r.true_object_position.setZero(3, total_);
     AgentMetrics& am = met_.agent[static_cast<std::size_t>(i)];
     am.id = r.id;
     const control::Controller& c = agents_[static_cast<std::size_t>(i)]->controller();
@@ -316,8 +355,13 @@ Status CoopScenario::step() noexcept {
     if (ok(first) && !ok(s)) first = s;
   };
   const auto slot = static_cast<int32_t>(k_);
-  for (int i = 0; i < N; ++i)
-    note(agents_[static_cast<std::size_t>(i)]->optimise(t, states_[static_cast<std::size_t>(i)], slot));
+  for (int i = 0; i < N; ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    const ScenarioAgent& sa = cfg_.agents[ui];
+    measured_[ui] = states_[ui];  // same sizes: no allocation
+    measured_[ui].wTv.translation() += sa.nav_position_bias_m + sa.nav_position_drift_mps * t;
+    note(agents_[ui]->optimise(t, measured_[ui], slot));
+  }
   for (int i = 0; i < N; ++i) {
     CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
     coop::Link& l = *links_[static_cast<std::size_t>(i)];
@@ -329,14 +373,24 @@ Status CoopScenario::step() noexcept {
     if (ok(a.sendPosition(l, t)) && l.counters().sent > sent)
       logMessage(a.exchange().positionChannel().c_str(), a.exchange().positionBytes(),
                  a.exchange().positionSize(), t);
+    const uint64_t sentBefore = l.counters().sent;
+    if (ok(a.sendEstimate(l, t)) && l.counters().sent > sentBefore)
+      logMessage(a.exchange().estimateChannel().c_str(), a.exchange().estimateBytes(),
+                 a.exchange().estimateSize(), t);
   }
   for (int i = 0; i < N; ++i)
     agents_[static_cast<std::size_t>(i)]->receive(*links_[static_cast<std::size_t>(i)], t);
   for (int i = 0; i < N; ++i) note(agents_[static_cast<std::size_t>(i)]->coordinate());
   for (int i = 0; i < N; ++i) {
     CoopAgent& a = *agents_[static_cast<std::size_t>(i)];
-    if (ok(a.sendScale(*links_[static_cast<std::size_t>(i)], t)))
-      logMessage(a.exchange().scaleChannel().c_str(), a.exchange().scaleBytes(), a.exchange().scaleSize(), t);
+    coop::Link& l = *links_[static_cast<std::size_t>(i)];
+    const uint64_t sent = l.counters().sent;
+    if (!ok(a.sendScale(l, t)) || l.counters().sent == sent) continue;
+    // Delayed exchange: the proposal went out in this step as well.
+    if (l.counters().sent > sent + 1)
+      logMessage(a.exchange().twistChannel().c_str(), a.exchange().proposalBytes(),
+                 a.exchange().proposalSize(), t);
+    logMessage(a.exchange().scaleChannel().c_str(), a.exchange().scaleBytes(), a.exchange().scaleSize(), t);
   }
   for (int i = 0; i < N; ++i)
     agents_[static_cast<std::size_t>(i)]->receive(*links_[static_cast<std::size_t>(i)], t);
@@ -419,6 +473,11 @@ void CoopScenario::record(Status s) noexcept {
     r.partner_positions(k) = c.partner_positions;
     r.mode(k) = static_cast<int>(c.mode);
     r.fade(k) = c.fade;
+    // The navigation error shifts the own estimate by the vehicle's position error (a rigid translation).
+    const ScenarioAgent& sa = cfg_.agents[static_cast<std::size_t>(i)];
+    r.true_object_position.col(k) =
+        c.own_object_pose.translation() - sa.nav_position_bias_m - sa.nav_position_drift_mps * t_(k);
+    if (c.mode == coop::CoopMode::HoldingObject) ++holdCycles_[static_cast<std::size_t>(i)];
     recordAgentMetrics(i);
     if (t_(k) >= 2.0 - 1e-9) met_.max_tilt_after_2s_rad = std::max(met_.max_tilt_after_2s_rad, r.tilt(k));
     const UvmsModel& m = a.model();
@@ -440,6 +499,11 @@ void CoopScenario::record(Status s) noexcept {
           met_.max_estimate_drift_m, (c.object_pose.translation() - cj.object_pose.translation()).norm());
       met_.max_estimate_drift_rad = std::max(
           met_.max_estimate_drift_rad, versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm());
+      met_.final_estimate_disagreement_m = (c.object_pose.translation() - cj.object_pose.translation()).norm();
+      met_.final_estimate_disagreement_rad = versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm();
+      Vector3& stretch = stretch_[static_cast<std::size_t>(i * N + j)];
+      stretch += (c.realised_twist.head<3>() - cj.realised_twist.head<3>()) * cfg_.dt;
+      met_.max_object_stretch_m = std::max(met_.max_object_stretch_m, stretch.norm());
       met_.min_vehicle_distance_m =
           std::min(met_.min_vehicle_distance_m,
                    (st.wTv.translation() - states_[static_cast<std::size_t>(j)].wTv.translation()).norm());
@@ -512,6 +576,12 @@ void CoopScenario::finishMetrics() noexcept {
     const AgentRecords& r = rec_[ui];
     am.final_position_error_m = r.position_error.col(last).norm();
     am.final_orientation_error_rad = r.orientation_error.col(last).norm();
+    // Position bias only: the true object has the own estimate's orientation.
+    am.true_final_position_error_m = (goal_.translation() - r.true_object_position.col(last)).norm();
+    am.true_final_orientation_error_rad = versorLemma(agents_[ui]->last().own_object_pose.linear(),
+                                                      goal_.linear()).norm();
+    am.time_in_hold_s = static_cast<double>(holdCycles_[ui]) * cfg_.dt;
+    am.bytes_sent = static_cast<int64_t>(links_[ui]->counters().bytes_sent);
     const int above = lastAbove1cm_[ui];
     am.time_to_1cm_s = above == last ? std::numeric_limits<double>::quiet_NaN() : t_(above + 1);
     const double steps = static_cast<double>(last + 1);

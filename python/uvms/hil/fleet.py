@@ -23,7 +23,7 @@ import itertools
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +56,8 @@ class AgentStart:
     grasp_yaw_deg: float
     q0: np.ndarray
     wTv: np.ndarray  # 4x4
+    nav_position_bias: np.ndarray = field(default_factory=lambda: np.zeros(3))  # navigation error [m]
+    nav_position_drift: np.ndarray = field(default_factory=lambda: np.zeros(3))  # [m/s]
 
 
 @dataclass
@@ -64,6 +66,7 @@ class FleetScenario:
     object_start: np.ndarray  # 4x4
     goal: np.ndarray  # 4x4 object goal
     config: Path | None = None  # the scenario YAML
+    cooperation: dict = field(default_factory=dict)  # scenario keys the daemons' cooperation takes over
 
 
 def fleet_scenario(agents: int = 2, config: str | os.PathLike | None = None, goal=None) -> FleetScenario:
@@ -74,12 +77,28 @@ def fleet_scenario(agents: int = 2, config: str | os.PathLike | None = None, goa
     path = Path(config) if config is not None else coop.scenario_config(agents)
     doc = yaml.safe_load(path.read_text())
     s = coop.Scenario(str(path), agents=agents, goal=coop.goal_matrix(goal) if goal is not None else None)
-    yaw = {int(a["id"]): float(a.get("grasp_yaw_deg", 0.0)) for a in doc.get("agents", [])}
+    entry = {int(a["id"]): a for a in doc.get("agents", [])}
     out = []
     for i, agent_id in enumerate(s.agent_ids):
         st = s.state(i)
-        out.append(AgentStart(int(agent_id), yaw.get(int(agent_id), 0.0), np.asarray(st["q"]), st["wTv"]))
-    return FleetScenario(out, np.asarray(s.object_start), np.asarray(s.goal), path)
+        a = entry.get(int(agent_id), {})
+        out.append(
+            AgentStart(
+                int(agent_id),
+                float(a.get("grasp_yaw_deg", 0.0)),
+                np.asarray(st["q"]),
+                st["wTv"],
+                np.asarray(a.get("nav_position_bias_m", [0.0] * 3), dtype=float),
+                np.asarray(a.get("nav_position_drift_mps", [0.0] * 3), dtype=float),
+            )
+        )
+    # The shared object estimate runs in the daemons with the scenario's settings (the simulation's).
+    coop_keys = {}
+    if "estimate_period" in doc:
+        coop_keys["estimate_period_s"] = float(doc["estimate_period"])
+    if "estimate_time_constant" in doc:
+        coop_keys["estimate_time_constant_s"] = float(doc["estimate_time_constant"])
+    return FleetScenario(out, np.asarray(s.object_start), np.asarray(s.goal), path, coop_keys)
 
 
 def grasp_frame(object_pose: np.ndarray, grasp_yaw_deg: float) -> np.ndarray:
@@ -228,6 +247,7 @@ class HilFleet:
                     "grasp_yaw_deg": a.grasp_yaw_deg,
                     "partners": [j for j in ids if j != a.agent_id],
                     "goal": _pose_yaml(self.goal),
+                    **scenario.cooperation,
                 }
             cfg = write_agent_config(self.template, d, a.agent_id, coop)
             v = HilVehicle(
@@ -241,6 +261,8 @@ class HilFleet:
                 q0=a.q0,
                 insecure=insecure,
             )
+            v.vehicle.nav_position_bias = a.nav_position_bias.copy()
+            v.vehicle.nav_position_drift = a.nav_position_drift.copy()
             # Cooperating daemons get the object goal; independent ones their own grasp frame at it.
             v.goal_override = self.goal if self.cooperative else grasp_frame(self.goal, a.grasp_yaw_deg)
             self.records[a.agent_id] = _StateLog()

@@ -125,6 +125,8 @@ class VehicleDynamics:
         self.p = np.zeros(3) if position is None else np.asarray(position, dtype=float).copy()
         self.R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float).copy()
         self.nu = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float).copy()
+        self.nav_position_bias = np.zeros(3)  # navigation error (navigation()), world frame [m]
+        self.nav_position_drift = np.zeros(3)  # [m/s]
         self.t = 0.0
 
     @property
@@ -195,14 +197,17 @@ class VehicleDynamics:
         return 0.5 * float(self.nu @ self.M @ self.nu)
 
     def navigation(self, t: float, seq: int, agent_id: int = 0):
-        """The state as a uvms_msgs.navigation_t (ideal navigation: no noise, no delay)."""
+        """The state as a uvms_msgs.navigation_t: no noise, no delay; the position is off by
+        nav_position_bias + nav_position_drift t (world frame, zero by default), the navigation error
+        of the cooperative scenarios (config/coop_2.yaml, agents[].nav_position_bias_m)."""
         from uvms_msgs import navigation_t
 
         m = navigation_t()
         m.utime = int(round(t * 1e6))
         m.agent_id = agent_id
         m.seq = seq
-        m.pose.position = [float(x) for x in self.p]
+        p = self.p + self.nav_position_bias + self.nav_position_drift * t
+        m.pose.position = [float(x) for x in p]
         m.pose.orientation = [float(x) for x in rot_to_quat(self.R)]
         m.velocity = [float(x) for x in self.nu]
         m.valid = True

@@ -225,6 +225,7 @@ TEST(CoopScenario, RigidObjectHoldsTheGraspsTogether) {
   o.duration = 20.0;
   ScenarioConfig rigid = loadScenario(cfg("coop_2.yaml"));
   ASSERT_TRUE(rigid.rigid_object);
+  for (auto& a : rigid.agents) a.nav_position_bias_m.setZero();  // perfect navigation: the closure alone
   CoopScenario a(rigid, o);
   a.run();
   ScenarioConfig loose = rigid;
@@ -262,6 +263,38 @@ TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
   EXPECT_EQ(s.metrics().failed_cycles, 0);
   EXPECT_GT(s.metrics().max_object_twist_mismatch, 1e-6);  // delay breaks the exact constraint
   for (int i = 0; i < 2; ++i) EXPECT_TRUE(s.records(i).realised.allFinite());
+}
+
+TEST(CoopScenario, SharedEstimateRemovesTheNavigationDisagreement) {
+  // The shipped navigation errors (a few mm per vehicle): each agent steers its own estimate, so without
+  // sharing the agents end half their disagreement off the goal by their own estimates; with the shared
+  // estimate they converge to one estimate and reach the goal by it, without a step in the common
+  // velocity (the correction is a first-order filter).
+  ScenarioConfig shared = loadScenario(cfg("coop_2.yaml"));
+  ASSERT_GT(shared.estimate_period, 0.0);
+  ScenarioConfig alone = shared;
+  alone.estimate_period = 0.0;
+  const Vector3 disagreement = shared.agents[0].nav_position_bias_m - shared.agents[1].nav_position_bias_m;
+  ASSERT_GT(disagreement.norm(), 0.005);
+  CoopScenario a(shared), b(alone);
+  a.run();
+  b.run();
+  const ScenarioMetrics &ma = a.metrics(), &mb = b.metrics();
+  std::printf("[shared estimate] final errors %.3g / %.3g mm, disagreement %.3g mm; alone %.3g / %.3g mm, %.3g mm\n",
+              ma.agent[0].final_position_error_m * 1e3, ma.agent[1].final_position_error_m * 1e3,
+              ma.final_estimate_disagreement_m * 1e3, mb.agent[0].final_position_error_m * 1e3,
+              mb.agent[1].final_position_error_m * 1e3, mb.final_estimate_disagreement_m * 1e3);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_LE(ma.agent[static_cast<std::size_t>(i)].final_position_error_m, 0.5e-3);
+    EXPECT_LE(ma.agent[static_cast<std::size_t>(i)].final_orientation_error_rad, 0.5e-3);
+    EXPECT_GT(mb.agent[static_cast<std::size_t>(i)].final_position_error_m, 0.4 * disagreement.norm());
+  }
+  EXPECT_LE(ma.final_estimate_disagreement_m, 0.5e-3);
+  EXPECT_NEAR(mb.final_estimate_disagreement_m, disagreement.norm(), 1e-6);
+  EXPECT_LE(ma.max_xc_step, mb.max_xc_step * 1.05 + 1e-6);
+  EXPECT_LE(ma.max_ydot_step, mb.max_ydot_step * 1.05 + 1e-6);
+  EXPECT_LE(ma.max_object_twist_mismatch, 1e-9);  // still one common velocity, realised exactly
+  EXPECT_EQ(ma.failed_cycles, 0);
 }
 
 TEST(CoopScenario, ConfigurationErrors) {

@@ -21,6 +21,22 @@
 // cycle(t, state, k, link) runs the whole sequence for one agent (non-blocking receives: messages that
 // have not arrived are held and counted).
 //
+// Over a slow link (delayed_exchange, with agreement_delay >= 1) the agent sends at the link's pace, in the
+// cycles its schedule allows (schedule.due), one exchange of proposal and scale after coordinate() (the
+// proposal then goes with the scale, sendProposal sends nothing); the common velocity of slot k combines
+// every agent's newest SENT proposal of a slot <= k - agreement_delay (own included), so that every
+// agent combines the same numbers. With predict_partners each of those proposals x_j*(n_j) is carried
+// forward to slot k by how the object task's reference moved since: x_j*(n_j) + xref(k) - xref(n_j)
+// (the predicted partner proposal): the part of the velocity every agent agrees on without a message
+// (its own object task on the shared estimate) is not delayed, only the deviations that the partners'
+// constraints cause are. With agreement_delay 0 and every cycle due, this is the paper's scheme.
+//
+// Shared object estimate (estimate_period > 0): every agent sends its own estimate of the object pose at
+// a low rate; each compares a partner's estimate of slot n with its own estimate of the same slot n and
+// moves a correction C (a small world-frame pose offset, wTo = C wTo_own) towards the mean offset of all
+// agents, with a first-order filter of time constant estimate_time_constant, so every agent converges to
+// the mean estimate without a jump in any velocity; the object task steers the corrected estimate.
+//
 // optimise(), coordinate() and finish() allocate nothing, lock nothing, throw nothing. LCM link I/O
 // allocates inside liblcm (see link.hpp); the acoustic link does not. NaN/Inf anywhere -> an error
 // status and a zero command.
@@ -32,6 +48,7 @@
 
 #include "uvms/control/controller.hpp"
 #include "uvms/coop/link.hpp"
+#include "uvms/coop/link_model.hpp"
 #include "uvms/coop/messages.hpp"
 #include "uvms/coop/policy.hpp"
 #include "uvms/core/status.hpp"
@@ -106,8 +123,18 @@ struct AgentConfig {
   double position_timeout = 5.0;  // s: an older partner position is not used
   // Between messages, extrapolate a partner's position linearly from its last two (false: hold it).
   bool extrapolate_positions = true;
+  // ---- the delayed exchange over a slow link (see the top of this file) ----
+  bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
+  ExchangeSchedule schedule;      // the cycles in which this agent transmits (default: every cycle)
+  bool predict_partners = true;  // carry the combined proposals forward to the current slot
+  // ---- shared object estimate ----
+  double estimate_period = 0.0;          // s between two estimate messages of this agent; 0: not shared
+  double estimate_time_constant = 2.0;   // s: first-order convergence of the correction
 };
-inline constexpr int kMaxAgreementDelay = 4;
+// Agreement delay bounds [cycles]: of the synchronous-order exchange (proposal before coordinate(), kept
+// every cycle) and of the delayed exchange over a slow link (20 s at 100 Hz).
+inline constexpr int kMaxSyncAgreementDelay = 4;
+inline constexpr int kMaxAgreementDelay = 2000;
 
 // Everything the agent computed in its last cycle (for logging, tests and the scenario runner).
 struct AgentCycle {
@@ -126,7 +153,10 @@ struct AgentCycle {
   Vector6 v = Vector6::Zero();                  // commanded vehicle body twist (s applied)
   Vector ydot;                                  // [qdot; v]
   Vector6 realised_twist = Vector6::Zero();     // J qdot + S v of the command (= s xdot_c)
-  Isometry object_pose = Isometry::Identity();  // own estimate wTo = wTt tTo (forward kinematics)
+  Isometry object_pose = Isometry::Identity();  // the estimate the agent steers: C wTo_own
+  Isometry own_object_pose = Isometry::Identity();  // own estimate wTo_own = wTt tTo (navigation + FK)
+  Vector6 estimate_correction = Vector6::Zero();    // C as [translation; rotation vector] (world)
+  int estimates_shared = 0;                         // partner estimates in the correction's target
   int32_t slot = -1;                            // the cycle's slot number
   int32_t combined_slot = -1;                   // slot whose proposals made xc (slot - agreement_delay)
   CoopMode mode = CoopMode::Cooperating;
@@ -169,21 +199,32 @@ class CoopAgent {
   // Sends this agent's vehicle position when position_period has elapsed since the last one (no-op
   // otherwise): the low-rate message of the vehicle-distance task.
   Status sendPosition(Link& link, double t) noexcept;
+  // Sends this agent's object estimate when estimate_period has elapsed (and, delayed, in a due cycle);
+  // no-op when the estimate is not shared.
+  Status sendEstimate(Link& link, double t) noexcept;
   int receive(Link& link, double t) noexcept;
   Status coordinate() noexcept;
   Status sendScale(Link& link, double t) noexcept;
   Status finish() noexcept;
-  // optimise, sendProposal, sendPosition, receive, coordinate, sendScale, receive, finish.
+  // optimise, sendProposal, sendPosition, sendEstimate, receive, coordinate, sendScale, receive, finish.
   Status cycle(double t, const UvmsState& state, int32_t slot, Link& link) noexcept;
 
  private:
-  static constexpr int kOwnHistory = kMaxAgreementDelay + 1;  // own proposals / scales kept
+  static constexpr int kOwnHistory = kExchangeHistory;  // own sent proposals / scales kept
   Status fail(Status s) noexcept;
   void feedPartnerPositions(int32_t slot) noexcept;
   void updateFade() noexcept;
   Status retune() noexcept;
   // Own entry of slot `slot` in the history (exact, else the newest older one); -1: none.
   int ownEntry(int32_t slot) const noexcept;
+  bool delayed() const noexcept { return cfg_.delayed_exchange; }
+  void keepOwnProposal(int32_t slot) noexcept;  // into the ring of sent proposals
+  void keepOwnScale() noexcept;                 // this cycle's scale into the ring of sent scales
+  void applyGoal() noexcept;                    // the controller's goal from goal_ and the correction
+  // The object task's reference and the own estimate of slot `slot` (false: older than the history).
+  int historyIndex(int32_t slot) const noexcept;
+  void predictProposals(int n) noexcept;
+  void updateEstimateCorrection() noexcept;
 
   AgentConfig cfg_;
   std::unique_ptr<control::Controller> ctrl_;
@@ -197,9 +238,16 @@ class CoopAgent {
   std::unique_ptr<ExchangeSink> sink_;
   Isometry goal_ = Isometry::Identity();
   AgentCycle cyc_;
-  std::array<Proposal, kOwnHistory> ownHist_{};  // ring by slot; seq -1 = empty
+  std::array<Proposal, kOwnHistory> ownHist_{};  // ring of sent proposals; seq -1 = empty
   std::array<int32_t, kOwnHistory> ownScaleSeq_{};
   std::array<double, kOwnHistory> ownScale_{};
+  int64_t ownSent_ = 0, ownScalesSent_ = 0;
+  // Per slot, over the last history_ slots: the object task's reference and the own estimate.
+  int history_ = 1;
+  std::vector<Vector6> xrefHist_;
+  std::vector<Isometry> ownPoseHist_;
+  std::vector<int32_t> histSlot_;
+  int32_t lastEstimateSlot_ = -1;
   std::array<Proposal, kMaxAgents> gathered_{};
   std::array<Vector3, kMaxAgents> partnerPos_{};
   std::array<bool, kMaxAgents> partnerMissing_{};

@@ -6,7 +6,8 @@
 // triangle of H_i (coop_twist_ext_t) for the extended policy; the common output scale factor is one
 // more message of one number (coop_scale_t). The partner vehicle positions for the vehicle-distance
 // task travel at a low rate as coop_position_t. The object is identified by the channel name
-// (COOP_<object>_TWIST[_MU|_EXT], COOP_<object>_SCALE, COOP_<object>_POS).
+// (COOP_<object>_TWIST[_MU|_EXT], COOP_<object>_SCALE, COOP_<object>_POS). The agents' estimates of
+// the object pose travel at a low rate as coop_estimate_t (COOP_<object>_EST), for the shared estimate.
 //
 // An Exchange is one agent's endpoint: it packs the agent's own messages into preallocated buffers and
 // validates every incoming byte string. Malformed, truncated, duplicated, out-of-order, foreign
@@ -38,6 +39,8 @@ inline constexpr int kMaxMessageBytes = 256;
 inline constexpr int kExchangeHistory = 8;
 // A partner position farther than this from the world origin is rejected as invalid [m].
 inline constexpr double kMaxPositionNorm = 1.0e6;
+// A rotation vector longer than this is not a rotation vector of log(R) (|.| <= pi) [rad].
+inline constexpr double kMaxRotationNorm = 3.14159265358979323846 + 1e-9;
 
 enum class PolicyKind {
   Mean,      // paper: arithmetic mean of the xdot_i* (6 numbers)
@@ -66,11 +69,22 @@ struct PartnerPosition {
   Vector3 position = Vector3::Zero();
 };
 
-// Encoded size in bytes of the message used by a policy (62 / 70 / 238), of coop_scale_t (22) and of
-// coop_position_t (46).
+// A partner's estimate of the object pose (coop_estimate_t, decoded): the shared object estimate
+// (agent.hpp AgentConfig::estimate_period).
+struct PartnerEstimate {
+  int agent_id = -1;
+  int32_t seq = -1;  // the sender's slot of the estimate
+  double t = 0.0;    // the sender's time of the estimate [s]
+  Vector3 position = Vector3::Zero();
+  Vector3 rotation = Vector3::Zero();  // rotation vector of wRo, |.| <= pi
+};
+
+// Encoded size in bytes of the message used by a policy (62 / 70 / 238), of coop_scale_t (22), of
+// coop_position_t (46) and of coop_estimate_t (70).
 int encodedSize(PolicyKind p) noexcept;
 int scaleEncodedSize() noexcept;
 int positionEncodedSize() noexcept;
+int estimateEncodedSize() noexcept;
 
 // Encode into buf (capacity cap). Return the number of bytes, or -1 if cap is too small, the agent id
 // or any number is out of range or not finite (nothing invalid is ever sent).
@@ -79,6 +93,8 @@ int encodeProposal(PolicyKind p, const Proposal& in, uint8_t* buf, int cap) noex
 int encodeScale(int agentId, int32_t seq, double scale, uint8_t* buf, int cap) noexcept;
 // |position| <= kMaxPositionNorm, t finite.
 int encodePosition(const PartnerPosition& in, uint8_t* buf, int cap) noexcept;
+// |position| <= kMaxPositionNorm, |rotation| <= pi (+1e-9), t finite.
+int encodeEstimate(const PartnerEstimate& in, uint8_t* buf, int cap) noexcept;
 
 // Upper triangle (row-major, 21 numbers) <-> symmetric 6 x 6.
 void packUpper(const Matrix6& H, double* out21) noexcept;
@@ -96,7 +112,7 @@ enum class Verdict {
   OutOfOrder,      // sequence number lower than the last accepted one from that sender
   NonFinite,       // NaN/Inf in a payload number
   InvalidValue,    // mu <= 0, H not a valid admissible-subspace matrix, scale outside [0, 1], seq < 0,
-                   // |position| > kMaxPositionNorm
+                   // |position| > kMaxPositionNorm, |rotation vector| > pi
   OutOfBounds,     // plausible in form, but beyond the configured bounds (ExchangeConfig): |xdot| or mu
                    // too large, or a slot number too far ahead of the receiver's slot
 };
@@ -110,6 +126,7 @@ struct ExchangeCounters {
   uint64_t missing = 0;  // gather(): partner never heard from, left out of the combination
   uint64_t scale_held = 0, scale_missing = 0;
   uint64_t positions_accepted = 0;  // coop_position_t messages accepted (also counted in accepted)
+  uint64_t estimates_accepted = 0;  // coop_estimate_t messages accepted (also counted in accepted)
   uint64_t rejected() const noexcept {
     return unknown_channel + truncated + malformed + foreign_agent + duplicate + out_of_order + non_finite +
            invalid_value + out_of_bounds;
@@ -144,6 +161,7 @@ class Exchange {
   const std::string& twistChannel() const noexcept { return twistChannel_; }
   const std::string& scaleChannel() const noexcept { return scaleChannel_; }
   const std::string& positionChannel() const noexcept { return positionChannel_; }
+  const std::string& estimateChannel() const noexcept { return estimateChannel_; }
   // Regular expression matching every cooperation channel (for transport subscriptions): "COOP_.*".
   static const char* channelPattern() noexcept { return "COOP_.*"; }
 
@@ -151,12 +169,15 @@ class Exchange {
   Status packProposal(const Proposal& own) noexcept;
   Status packScale(int32_t seq, double scale) noexcept;
   Status packPosition(int32_t seq, double t, const Vector3& position) noexcept;
+  Status packEstimate(int32_t seq, double t, const Isometry& wTo) noexcept;
   const uint8_t* proposalBytes() const noexcept { return txProposal_.data(); }
   int proposalSize() const noexcept { return txProposalSize_; }
   const uint8_t* scaleBytes() const noexcept { return txScale_.data(); }
   int scaleSize() const noexcept { return txScaleSize_; }
   const uint8_t* positionBytes() const noexcept { return txPosition_.data(); }
   int positionSize() const noexcept { return txPositionSize_; }
+  const uint8_t* estimateBytes() const noexcept { return txEstimate_.data(); }
+  int estimateSize() const noexcept { return txEstimateSize_; }
 
   // The receiver's current slot (the agent sets it every cycle, also while idle); -1: unknown, no lead
   // check.
@@ -191,6 +212,8 @@ class Exchange {
   // how many of the two were found (0, 1 or 2).
   int partnerPositions(int k, int32_t before, PartnerPosition& newest,
                        PartnerPosition& previous) const noexcept;
+  // Partner k's newest accepted object estimate (false: none yet).
+  bool partnerEstimate(int k, PartnerEstimate& out) const noexcept;
 
   const ExchangeCounters& counters() const noexcept { return counters_; }
   void resetCounters() noexcept { counters_ = ExchangeCounters{}; }
@@ -210,6 +233,8 @@ class Exchange {
     int64_t numPositions = 0;
     std::array<PartnerPosition, kExchangeHistory> positions{};
     std::array<int32_t, kExchangeHistory> positionSeq{};
+    int64_t numEstimates = 0;
+    PartnerEstimate estimate{};  // the newest (the shared estimate uses only that)
     const Proposal& newest() const noexcept {
       return proposals[static_cast<std::size_t>((numProposals - 1) % kExchangeHistory)];
     }
@@ -222,11 +247,11 @@ class Exchange {
   static int pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,
                   bool* exact) noexcept;
   ExchangeConfig cfg_;
-  std::string twistChannel_, scaleChannel_, positionChannel_;
+  std::string twistChannel_, scaleChannel_, positionChannel_, estimateChannel_;
   std::array<Slot, kMaxAgents> slots_{};
   int numPartners_ = 0;
-  std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{}, txPosition_{};
-  int txProposalSize_ = 0, txScaleSize_ = 0, txPositionSize_ = 0;
+  std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{}, txPosition_{}, txEstimate_{};
+  int txProposalSize_ = 0, txScaleSize_ = 0, txPositionSize_ = 0, txEstimateSize_ = 0;
   ExchangeCounters counters_;
   int32_t expected_ = -1;
 };

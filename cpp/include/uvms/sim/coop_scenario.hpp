@@ -45,6 +45,11 @@ class TelemetryLog;
 struct ScenarioAgent {
   int id = 0;
   double grasp_yaw_deg = 0.0;
+  // Navigation error of this vehicle: its navigation reports the vehicle origin at the true position +
+  // nav_position_bias_m + nav_position_drift_mps t (world frame). The agent controls with what its
+  // navigation reports; the object and the other vehicles move as they truly do.
+  Vector3 nav_position_bias_m = Vector3::Zero();
+  Vector3 nav_position_drift_mps = Vector3::Zero();
 };
 
 struct ScenarioConfig {
@@ -58,6 +63,14 @@ struct ScenarioConfig {
   bool extrapolate_positions = true;
   bool rigid_object = true;
   double exchange_timeout = 0.5, transition_time = 1.0;  // s
+  // Shared object estimate (agent.hpp): period of the estimate messages (0: not shared) and time constant.
+  double estimate_period = 1.0, estimate_time_constant = 2.0;  // s
+  // Over a link with delay or a message rate below the control rate the agents use the delayed exchange
+  // (agent.hpp); predicted partner proposals on (true) or plain held proposals (false, for comparison).
+  bool predict_partners = true;
+  // A partner silent for this many of its message intervals (plus the link's delay) fades the agents out
+  // into the object hold (the timeout is never shorter than exchange_timeout).
+  double exchange_timeout_intervals = 4.0;
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
   double dt = 0.01;
   double duration = 150.0;
@@ -86,6 +99,7 @@ struct AgentRecords {
   Eigen::VectorXi partners_fresh, status;   // N
   Eigen::VectorXi partner_positions, mode;  // N: positions fed to the VVD task, coop::CoopMode
   Vector fade;                              // N: cooperation factor c
+  Matrix true_object_position;              // 3 x N: where the object truly is (this agent's grasp)
 };
 
 // Per-agent figures of a run (the README's law table; all over the whole run unless stated).
@@ -112,12 +126,23 @@ struct AgentMetrics {
   // End-of-run activation (task activation x level a_T) of every row of every inequality task
   // (JL, MAN, HA, VVD), by task name.
   std::vector<std::pair<std::string, Vector>> final_safety_activations;
+  double time_in_hold_s = 0.0;  // cycles in CoopMode::HoldingObject x dt
+  int64_t bytes_sent = 0;       // over the link, every message of this agent
+  // Of the true object pose (the object as it is, not as the agent's navigation sees it), last cycle.
+  double true_final_position_error_m = 0.0, true_final_orientation_error_rad = 0.0;
 };
 
 struct ScenarioMetrics {
   double max_object_twist_mismatch = 0.0;  // max over steps and pairs |xdot_real,i - xdot_real,j|
-  double max_estimate_drift_m = 0.0;       // max over steps and pairs |p_o,i - p_o,j|
-  double max_estimate_drift_rad = 0.0;     // same for the orientation estimates
+  // Estimate disagreement: |p_o,i - p_o,j| of the estimates the agents steer (shared estimate applied),
+  // max over steps and pairs, and at the last step.
+  double max_estimate_drift_m = 0.0;
+  double max_estimate_drift_rad = 0.0;  // same for the orientation estimates
+  double final_estimate_disagreement_m = 0.0, final_estimate_disagreement_rad = 0.0;
+  // Object stretch: max over steps and pairs of |integral of (v_i - v_j) dt|, v the linear part of the
+  // object twist each agent's command realises: the relative displacement of the grasp frames that the
+  // commands demand from the rigid object (what would separate the grasps if the object gave way).
+  double max_object_stretch_m = 0.0;
   double min_vehicle_distance_m = 1e300;   // min over steps and pairs of vehicle origin distances
   double vvd_min_distance_m = 0.0;         // d_m of the vehicle-distance task (0.6 d(0) of the closest pair)
   double max_tilt_after_2s_rad = 0.0;      // over agents
@@ -174,6 +199,10 @@ class CoopScenario {
   // Bytes of one exchange message of the configured policy (62 / 70 / 238) and of the scale message.
   int bytesPerExchangeMessage() const noexcept { return coop::encodedSize(cfg_.policy.kind); }
   int64_t exchangeMessagesLogged() const noexcept { return exLogged_; }
+  // The agents' exchange timing: agreement delay [cycles] (0: synchronous, as in the paper) and the
+  // exchange timeout they use [s].
+  int agreementDelay() const noexcept { return agreementDelay_; }
+  double exchangeTimeout() const noexcept { return exchangeTimeout_; }
 
  private:
   void logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept;
@@ -202,6 +231,8 @@ class CoopScenario {
   ScenarioMetrics met_;
   double tiltMax_ = 0.0;
   int total_ = 0, k_ = 0;
+  int agreementDelay_ = 0;
+  double exchangeTimeout_ = 0.5;
   std::vector<Vector> prevYdot_;
   Vector6 prevXc_ = Vector6::Zero();
   std::vector<int> lastAbove1cm_;  // per agent: last step with |e_p| >= 1 cm (-1: none)
@@ -209,6 +240,9 @@ class CoopScenario {
   std::vector<std::vector<int>> safetyTasks_;  // per agent: indices of its inequality tasks
   std::vector<UvmsData> kin_;                  // per agent: kinematics for holdRigidObject
   std::vector<Isometry> toolToObject_;         // per agent: its grasp
+  std::vector<UvmsState> measured_;            // per agent: the state its navigation reports
+  std::vector<Vector3> stretch_;               // per pair (i < j, row-major): integral of v_i - v_j
+  std::vector<int64_t> holdCycles_;
 };
 
 }  // namespace uvms::sim
