@@ -30,10 +30,10 @@ transition_time: 1.0         # s
 estimate_period: 1.0         # s
 estimate_time_constant: 2.0  # s
 # Over a link slower or later than the control cycle (link below) the agents run the delayed exchange:
-# the common velocity of slot k combines the proposals of slot k - d (d covers the link's delay), each
-# carried forward by the change of the object task's reference since (predicted partner proposals,
-# config/README.md); false: hold them as they came (for comparison).
-predict_partners: true
+# the common velocity of slot k combines every agent's newest sent proposal of a slot <= k - d (d covers
+# the link's delay), so all agents apply the same numbers. true: each carried forward by the change of
+# the own object reference since (predicted partner proposals; measured worse, config/README.md).
+predict_partners: false
 # A partner silent for this many of its message intervals (+ the link's delay) fades the agents out
 # into the object hold; never less than exchange_timeout.
 exchange_timeout_intervals: 4.0

@@ -167,9 +167,16 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   vRaw_ = Vector::Zero(6);
   cyc_.qdot = Vector::Zero(nq);
   cyc_.ydot = Vector::Zero(m.dof());
+  if (cfg.delayed_exchange) {  // start in the object hold; fade in when every partner has been heard
+    fadeStart_ = fadeGoal_ = 0.0;
+    cyc_.fade = 0.0;
+    cyc_.mode = CoopMode::HoldingObject;
+  }
+  ownCap_ = cfg.agreement_delay + kExchangeHistory;
+  ownHist_.assign(static_cast<std::size_t>(ownCap_), Proposal{});
   for (auto& p : ownHist_) p.seq = -1;
-  ownScaleSeq_.fill(-1);
-  ownScale_.fill(1.0);
+  ownScaleSeq_.assign(static_cast<std::size_t>(ownCap_), -1);
+  ownScale_.assign(static_cast<std::size_t>(ownCap_), 1.0);
   // The slots a combined proposal can be old (a partner silent longer fades out) and a partner estimate
   // can lag behind its arrival.
   const double horizon = std::max(cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0);
@@ -211,7 +218,7 @@ Status CoopAgent::fail(Status s) noexcept {
 }
 
 void CoopAgent::keepOwnProposal(int32_t slot) noexcept {
-  Proposal& own = ownHist_[static_cast<std::size_t>(ownSent_ % kOwnHistory)];
+  Proposal& own = ownHist_[static_cast<std::size_t>(ownSent_ % ownCap_)];
   own.agent_id = cfg_.id;
   own.seq = slot;
   own.xdot = cyc_.xstar;
@@ -264,7 +271,7 @@ void CoopAgent::updateEstimateCorrection() noexcept {
 
 int CoopAgent::ownEntry(int32_t slot) const noexcept {
   int best = -1;
-  for (int i = 0; i < kOwnHistory; ++i) {
+  for (int i = 0; i < ownCap_; ++i) {
     const int32_t q = ownHist_[static_cast<std::size_t>(i)].seq;
     if (q < 0 || q > slot) continue;
     if (best < 0 || q > ownHist_[static_cast<std::size_t>(best)].seq) best = i;
@@ -413,9 +420,11 @@ void CoopAgent::updateFade() noexcept {
   double silentAge = 0.0;
   for (int k = 0; k < exchange_->numPartners(); ++k) {
     const int32_t newest = exchange_->newestProposalSeq(k);
-    // Never heard from: silent only exchange_timeout after this agent's first cycle.
+    // Never heard from: silent only exchange_timeout after this agent's first cycle; over a slow link
+    // silent from the start (the team fades in once everybody has spoken).
     const int32_t since = newest >= 0 ? newest : firstSlot_;
-    const double age = std::max(0.0, static_cast<double>(slot - since) * cfg_.period);
+    double age = std::max(0.0, static_cast<double>(slot - since) * cfg_.period);
+    if (newest < 0 && delayed()) age = std::max(age, cfg_.exchange_timeout + cfg_.period);
     if (age > cfg_.exchange_timeout && age > silentAge) {
       silent = exchange_->partnerId(k);
       silentAge = age;
@@ -498,7 +507,7 @@ Status CoopAgent::coordinate() noexcept {
 }
 
 void CoopAgent::keepOwnScale() noexcept {
-  const auto h = static_cast<std::size_t>(ownScalesSent_ % kOwnHistory);
+  const auto h = static_cast<std::size_t>(ownScalesSent_ % ownCap_);
   ownScaleSeq_[h] = cyc_.slot;
   ownScale_[h] = cyc_.own_scale;
   ++ownScalesSent_;
@@ -527,14 +536,15 @@ Status CoopAgent::finish() noexcept {
   const int32_t combined = cyc_.combined_slot;
   double own = cyc_.own_scale;
   int best = -1;
-  for (int i = 0; i < kOwnHistory; ++i) {
+  for (int i = 0; i < ownCap_; ++i) {
     const int32_t q = ownScaleSeq_[static_cast<std::size_t>(i)];
     if (q >= 0 && q <= combined && (best < 0 || q > ownScaleSeq_[static_cast<std::size_t>(best)])) best = i;
   }
   if (best >= 0) own = ownScale_[static_cast<std::size_t>(best)];
-  double s = exchange_->commonScale(combined, own);
-  // Delayed: the partners see this agent's scale only later; its own limits (and its fade) hold now.
-  if (delayed()) s = std::min(s, cyc_.own_scale);
+  // Delayed exchange too: the scale every agent applies is the min of the SENT scales of the combined
+  // slot, own included, so that all scale alike (an own scale applied at once would make this agent's
+  // object twist differ from its partners' for the agreement delay, which the object does not allow).
+  const double s = exchange_->commonScale(combined, own);
   cyc_.scale = s;
   const int nq = ctrl_->model().nq();
   cyc_.qdot = s * qdotRaw_;

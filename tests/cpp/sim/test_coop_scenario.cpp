@@ -200,7 +200,8 @@ TEST(CoopScenario, VehicleDistanceUsesThePositionsFromTheLink) {
   ScenarioOptions o;
   o.duration = 2.0;
   CoopScenario s(sc, o);
-  const Vector3 sent1 = s.state(1).wTv.translation();  // agent index 1's position at t = 0 (sent then)
+  // agent index 1's position at t = 0 as its navigation reports it (sent then)
+  const Vector3 sent1 = s.state(1).wTv.translation() + sc.agents[1].nav_position_bias_m;
   s.run(1);
   EXPECT_EQ(s.agent(0).last().partner_positions, 0);
   EXPECT_EQ(s.agent(0).controller().context().num_partners, 2);
@@ -210,7 +211,7 @@ TEST(CoopScenario, VehicleDistanceUsesThePositionsFromTheLink) {
   EXPECT_EQ(s.agent(0).last().partner_positions, 2);
   EXPECT_FALSE(c.context().partner_missing[0]);
   EXPECT_EQ(c.context().partner_position[0], sent1);  // held until the next message at 0.5 s
-  EXPECT_NE(s.state(1).wTv.translation(), sent1);     // the partner has moved since
+  EXPECT_NE(s.state(1).wTv.translation() + sc.agents[1].nav_position_bias_m, sent1);  // moved since
   EXPECT_GT(s.agent(0).exchange().counters().positions_accepted, 0u);
   EXPECT_GT(s.metrics().vvd_min_distance_m, 1.0);  // latched d_m = 0.6 d(0)
   // The position messages count in the link's bytes.
@@ -243,28 +244,6 @@ TEST(CoopScenario, RigidObjectHoldsTheGraspsTogether) {
   EXPECT_LE(a.metrics().max_object_twist_mismatch, 1e-9);
 }
 
-TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
-  // A study, not an acceptance point: 0.1 s latency at 9600 bit/s with 5 % loss. Partners' packets
-  // arrive ~10 cycles late and are held; the agents keep running on finite commands (stability under
-  // delay is outside algorithm.md, 12.8). The realised twists then differ between agents.
-  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
-  sc.link = "acoustic";
-  sc.acoustic.latency_s = 0.1;
-  sc.acoustic.bitrate_bps = 9600.0;
-  sc.acoustic.loss_probability = 0.05;
-  ScenarioOptions o;
-  o.duration = 5.0;
-  CoopScenario s(sc, o);
-  s.run();
-  const ExchangeCounters& c = s.agent(0).exchange().counters();
-  EXPECT_GT(c.held, 400u);
-  EXPECT_GT(c.missing, 5u);  // the first ~10 cycles: nothing heard yet
-  EXPECT_EQ(c.rejected(), 0u);
-  EXPECT_EQ(s.metrics().failed_cycles, 0);
-  EXPECT_GT(s.metrics().max_object_twist_mismatch, 1e-6);  // delay breaks the exact constraint
-  for (int i = 0; i < 2; ++i) EXPECT_TRUE(s.records(i).realised.allFinite());
-}
-
 TEST(CoopScenario, SharedEstimateRemovesTheNavigationDisagreement) {
   // The shipped navigation errors (a few mm per vehicle): each agent steers its own estimate, so without
   // sharing the agents end half their disagreement off the goal by their own estimates; with the shared
@@ -295,6 +274,62 @@ TEST(CoopScenario, SharedEstimateRemovesTheNavigationDisagreement) {
   EXPECT_LE(ma.max_ydot_step, mb.max_ydot_step * 1.05 + 1e-6);
   EXPECT_LE(ma.max_object_twist_mismatch, 1e-9);  // still one common velocity, realised exactly
   EXPECT_EQ(ma.failed_cycles, 0);
+}
+
+TEST(CoopScenario, DelayedExchangeAgreesInEveryCycle) {
+  // Half a second of latency: the agents combine the proposals and scales of slot k - 51, which every
+  // agent has, so all apply the same common velocity in every cycle (no object stretch) and reach the goal;
+  // the team starts in the object hold and fades in once everybody has spoken. Predicted partner
+  // proposals (each carried forward by the change of the own object reference) are measured against it:
+  // they depend on the own estimate, so they differ between agents while the estimates converge.
+  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
+  ASSERT_FALSE(sc.predict_partners);
+  sc.link = "acoustic";
+  sc.acoustic.latency_s = 0.5;
+  ScenarioConfig predicted = sc;
+  predicted.predict_partners = true;
+  CoopScenario a(sc), b(predicted);
+  ASSERT_EQ(a.agreementDelay(), 51);
+  a.run();
+  b.run();
+  const ScenarioMetrics &ma = a.metrics(), &mb = b.metrics();
+  for (const auto* m : {&ma, &mb})
+    std::printf("[delay 0.5 s] %s: final %.3g / %.3g mm, stretch %.3g mm, hold %.3g s, 1 cm at %.2f s, speed "
+                "ratio %.3f\n",
+                m == &ma ? "held" : "predicted", m->agent[0].final_position_error_m * 1e3,
+                m->agent[1].final_position_error_m * 1e3, m->max_object_stretch_m * 1e3, m->agent[0].time_in_hold_s,
+                m->agent[0].time_to_1cm_s, m->agent[0].speed_ratio);
+  EXPECT_EQ(ma.failed_cycles, 0);
+  EXPECT_LE(ma.max_object_twist_mismatch, 1e-9);
+  EXPECT_LE(ma.max_object_stretch_m, 1e-9);
+  for (const AgentMetrics& am : ma.agent) {
+    EXPECT_LE(am.final_position_error_m, 0.5e-3);
+    EXPECT_LE(am.final_orientation_error_rad, 0.5e-3);
+    EXPECT_NEAR(am.time_in_hold_s, 0.5, 0.02);  // until the first message of the partner arrived
+  }
+  EXPECT_GT(mb.max_object_stretch_m, 10.0 * ma.max_object_stretch_m);
+  EXPECT_GE(mb.agent[0].time_to_1cm_s, ma.agent[0].time_to_1cm_s);
+}
+
+TEST(CoopScenario, LostMessagesAreHeldAndTheObjectStretchIsBounded) {
+  // 0.5 s latency and 20 % loss: a partner's lost proposal is replaced by its newest older one by the
+  // agent that lost it, while the others use it, so for a while the agents' common velocities differ.
+  ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
+  sc.link = "acoustic";
+  sc.acoustic.latency_s = 0.5;
+  sc.acoustic.loss_probability = 0.2;
+  CoopScenario s(sc);
+  s.run();
+  const ScenarioMetrics& m = s.metrics();
+  std::printf("[20 %% loss] stretch %.3g mm, final %.3g mm\n", m.max_object_stretch_m * 1e3,
+              m.agent[0].final_position_error_m * 1e3);
+  const ExchangeCounters& c = s.agent(0).exchange().counters();
+  EXPECT_GT(c.held, 1000u);
+  EXPECT_EQ(c.rejected(), 0u);
+  EXPECT_EQ(m.failed_cycles, 0);
+  EXPECT_GT(m.max_object_stretch_m, 1e-6);  // the loss does break the exact agreement
+  EXPECT_LT(m.max_object_stretch_m, 2e-3);
+  for (const AgentMetrics& am : m.agent) EXPECT_LE(am.final_position_error_m, 0.5e-3);
 }
 
 TEST(CoopScenario, ConfigurationErrors) {

@@ -25,11 +25,12 @@
 // cycles its schedule allows (schedule.due), one exchange of proposal and scale after coordinate() (the
 // proposal then goes with the scale, sendProposal sends nothing); the common velocity of slot k combines
 // every agent's newest SENT proposal of a slot <= k - agreement_delay (own included), so that every
-// agent combines the same numbers. With predict_partners each of those proposals x_j*(n_j) is carried
-// forward to slot k by how the object task's reference moved since: x_j*(n_j) + xref(k) - xref(n_j)
-// (the predicted partner proposal): the part of the velocity every agent agrees on without a message
-// (its own object task on the shared estimate) is not delayed, only the deviations that the partners'
-// constraints cause are. With agreement_delay 0 and every cycle due, this is the paper's scheme.
+// agent combines the same numbers and applies the same common velocity in the same cycle. With
+// predict_partners each of those proposals x_j*(n_j) is carried forward to slot k by how the own object
+// reference moved since: x_j*(n_j) + xref(k) - xref(n_j) (predicted partner proposals); that part is
+// then not delayed, but it comes from each agent's own estimate, so the agents' common velocities differ
+// while the estimates disagree (measured worse on the shipped scenarios: config/README.md). With
+// agreement_delay 0 and every cycle due, the exchange is the paper's synchronous one.
 //
 // Shared object estimate (estimate_period > 0): every agent sends its own estimate of the object pose at
 // a low rate; each compares a partner's estimate of slot n with its own estimate of the same slot n and
@@ -126,7 +127,7 @@ struct AgentConfig {
   // ---- the delayed exchange over a slow link (see the top of this file) ----
   bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
   ExchangeSchedule schedule;      // the cycles in which this agent transmits (default: every cycle)
-  bool predict_partners = true;  // carry the combined proposals forward to the current slot
+  bool predict_partners = false;  // carry the combined proposals forward to the current slot
   // ---- shared object estimate ----
   double estimate_period = 0.0;          // s between two estimate messages of this agent; 0: not shared
   double estimate_time_constant = 2.0;   // s: first-order convergence of the correction
@@ -210,7 +211,6 @@ class CoopAgent {
   Status cycle(double t, const UvmsState& state, int32_t slot, Link& link) noexcept;
 
  private:
-  static constexpr int kOwnHistory = kExchangeHistory;  // own sent proposals / scales kept
   Status fail(Status s) noexcept;
   void feedPartnerPositions(int32_t slot) noexcept;
   void updateFade() noexcept;
@@ -238,9 +238,12 @@ class CoopAgent {
   std::unique_ptr<ExchangeSink> sink_;
   Isometry goal_ = Isometry::Identity();
   AgentCycle cyc_;
-  std::array<Proposal, kOwnHistory> ownHist_{};  // ring of sent proposals; seq -1 = empty
-  std::array<int32_t, kOwnHistory> ownScaleSeq_{};
-  std::array<double, kOwnHistory> ownScale_{};
+  // Rings of the own sent proposals and scales (seq -1 = empty): the combined slot lags by
+  // agreement_delay cycles, in each of which the agent may have sent.
+  int ownCap_ = 1;
+  std::vector<Proposal> ownHist_;
+  std::vector<int32_t> ownScaleSeq_;
+  std::vector<double> ownScale_;
   int64_t ownSent_ = 0, ownScalesSent_ = 0;
   // Per slot, over the last history_ slots: the object task's reference and the own estimate.
   int history_ = 1;

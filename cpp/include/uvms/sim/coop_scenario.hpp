@@ -66,8 +66,9 @@ struct ScenarioConfig {
   // Shared object estimate (agent.hpp): period of the estimate messages (0: not shared) and time constant.
   double estimate_period = 1.0, estimate_time_constant = 2.0;  // s
   // Over a link with delay or a message rate below the control rate the agents use the delayed exchange
-  // (agent.hpp); predicted partner proposals on (true) or plain held proposals (false, for comparison).
-  bool predict_partners = true;
+  // (agent.hpp): the proposals of the agreed slots as they came (false, measured better: config/README.md)
+  // or predicted partner proposals (true).
+  bool predict_partners = false;
   // A partner silent for this many of its message intervals (plus the link's delay) fades the agents out
   // into the object hold (the timeout is never shorter than exchange_timeout).
   double exchange_timeout_intervals = 4.0;
