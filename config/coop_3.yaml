@@ -34,12 +34,13 @@ object_start: {position: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
 goal: {position: [8.0, 5.0, 1.0], rpy_deg: [30.0, 0.0, 0.0]}
 goal_tolerance_m: 0.01
 goal_tolerance_rad: 0.01
+# The inter-vehicle link (config/README.md, "Inter-vehicle link"): type memq is LCM memq:// in this
+# process, every message in the same cycle (the paper). type model is the link model: a profile
+# (ideal | tether | optical | acoustic | acoustic-slow) gives the defaults, and any of rate_hz,
+# bitrate_bps, latency_s, jitter_s, loss, burst, tdma, seed overrides one, e.g.
+#   link: {profile: acoustic, loss: 0.1, seed: 3}
 link:
-  type: memq                 # memq: LCM memq:// in this process | acoustic: simulated channel
-  latency_s: 0.0             # acoustic only
-  bitrate_bps: 0.0           # acoustic only, 0 = unlimited
-  loss_probability: 0.0      # acoustic only
-  seed: 1                    # acoustic only
+  type: memq
 # Agent i grasps the object rotated by grasp_yaw_deg about the object z axis; its vehicle starts
 # where its arm at the nominal posture q0 holds that grasp (three vehicles 120 deg apart; with
 # 0/120/240 deg agent 1's wrist hits its joint limits rolling the object about X and the run is slower).

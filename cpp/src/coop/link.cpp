@@ -3,9 +3,9 @@
 #include <lcm/lcm.h>
 
 #include <algorithm>
-#include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 namespace uvms::coop {
 
@@ -133,64 +133,60 @@ int LcmLink::receive(double t, MessageSink& sink) noexcept {
 }
 
 // ---------------------------------------------------------------------------------------------------
-AcousticMedium::AcousticMedium(const AcousticParams& p) : p_(p), state_(p.seed) {
-  if (!(p.latency_s >= 0.0) || !std::isfinite(p.latency_s))
-    throw std::invalid_argument("acoustic link: latency_s must be finite and >= 0");
-  if (!(p.bitrate_bps >= 0.0) || !std::isfinite(p.bitrate_bps))
-    throw std::invalid_argument("acoustic link: bitrate_bps must be finite and >= 0 (0 = unlimited)");
-  if (!(p.loss_probability >= 0.0 && p.loss_probability < 1.0))
-    throw std::invalid_argument("acoustic link: loss_probability must be in [0, 1)");
-  if (p.queue_capacity < 1) throw std::invalid_argument("acoustic link: queue_capacity must be >= 1");
+ModelMedium::ModelMedium(const LinkParams& p, int numAgents, double cycle_s, int queueCapacity)
+    : model_(p, numAgents, cycle_s), queueCapacity_(queueCapacity) {
+  if (queueCapacity < 1) throw std::invalid_argument("model link: queue capacity must be >= 1");
+  endpoints_.assign(static_cast<std::size_t>(numAgents), nullptr);
 }
 
-double AcousticMedium::uniform() noexcept {
-  // splitmix64: deterministic, platform independent.
-  uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  z ^= z >> 31;
-  return static_cast<double>(z >> 11) * (1.0 / 9007199254740992.0);
+ModelLink::ModelLink(ModelMedium& medium, int index)
+    : medium_(medium), index_(index), inbox_(medium.queueCapacity_) {
+  if (index < 0 || index >= medium.model_.numAgents())
+    throw std::invalid_argument("model link: index must be in 0.." +
+                                std::to_string(medium.model_.numAgents() - 1) + " (got " +
+                                std::to_string(index) + ")");
+  ModelLink*& slot = medium_.endpoints_[static_cast<std::size_t>(index)];
+  if (slot != nullptr)
+    throw std::invalid_argument("model link: index " + std::to_string(index) + " is taken");
+  slot = this;
 }
 
-AcousticLink::AcousticLink(AcousticMedium& medium) : medium_(medium), inbox_(medium.params().queue_capacity) {
-  medium_.endpoints_.push_back(this);
+ModelLink::~ModelLink() {
+  medium_.endpoints_[static_cast<std::size_t>(index_)] = nullptr;
 }
 
-AcousticLink::~AcousticLink() {
-  auto& e = medium_.endpoints_;
-  e.erase(std::remove(e.begin(), e.end(), this), e.end());
-}
-
-Status AcousticLink::send(const char* channel, const uint8_t* data, int size, double t) noexcept {
+Status ModelLink::send(const char* channel, const uint8_t* data, int size, double t) noexcept {
   if (size < 0 || size > kMaxMessageBytes) {
     ++counters_.dropped_oversize;
     return Status::InvalidArgument;
   }
-  const AcousticParams& p = medium_.params();
-  // Tolerance of a microsecond against rounding of accumulated cycle times.
-  if (txFreeAt_ > t + 1e-6) {
-    ++counters_.dropped_busy;
-    return Status::Rejected;
+  Delivery& d = medium_.delivery_;
+  const Status s = medium_.model_.transmit(index_, size, t, d);
+  last_ = d.verdict;
+  if (!ok(s)) {
+    if (d.verdict == TxVerdict::Busy)
+      ++counters_.dropped_busy;
+    else if (d.verdict == TxVerdict::Invalid)
+      ++counters_.send_failed;
+    else
+      ++counters_.dropped_schedule;
+    return s;
   }
-  const double airtime = p.bitrate_bps > 0.0 ? 8.0 * size / p.bitrate_bps : 0.0;
-  txFreeAt_ = t + airtime;
   ++counters_.sent;
   counters_.bytes_sent += static_cast<uint64_t>(size);
-  const double arrival = t + airtime + p.latency_s;
-  // One loss draw per message (broadcast: all receivers lose it together), independent of receivers'
-  // order so that results are deterministic.
-  if (p.loss_probability > 0.0 && medium_.uniform() < p.loss_probability) {
-    ++counters_.lost;
-    return Status::Ok;
-  }
-  for (AcousticLink* r : medium_.endpoints_) {
-    if (r == this) continue;
-    if (!r->inbox_.push(channel, data, size, arrival)) ++r->counters_.dropped_overflow;
+  for (int k = 0; k < d.count; ++k) {
+    const auto j = static_cast<std::size_t>(k);
+    if (d.lost[j]) {
+      ++counters_.lost;
+      continue;
+    }
+    ModelLink* r = medium_.endpoints_[static_cast<std::size_t>(d.receiver[j])];
+    if (r != nullptr && !r->inbox_.push(channel, data, size, d.arrival[j])) ++r->counters_.dropped_overflow;
   }
   return Status::Ok;
 }
 
-int AcousticLink::receive(double t, MessageSink& sink) noexcept {
+int ModelLink::receive(double t, MessageSink& sink) noexcept {
   int n = 0;
   while (inbox_.pop(t, sink)) ++n;
   counters_.received += static_cast<uint64_t>(n);

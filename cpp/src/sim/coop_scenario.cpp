@@ -19,13 +19,13 @@
 
 namespace uvms::sim {
 
-using coop::AcousticLink;
-using coop::AcousticMedium;
 using coop::AgentConfig;
 using coop::AgentCycle;
 using coop::CoopAgent;
 using coop::LcmBus;
 using coop::LcmLink;
+using coop::ModelLink;
+using coop::ModelMedium;
 using coop::PolicyKind;
 
 namespace {
@@ -93,18 +93,35 @@ ScenarioConfig loadScenario(const std::string& path) {
   c.goal_tolerance_rad = root.getDouble("goal_tolerance_rad", 0.01);
   root.checkPositive("goal_tolerance_rad", c.goal_tolerance_rad);
   if (root.has("link")) {
+    // link: {type: memq|model, profile, <model keys>}: the profile gives the defaults, every other key
+    // overrides one (link_model.hpp; config/README.md, "Inter-vehicle link").
     ConfigMap l = root.child("link");
-    c.link = l.getString("type", "memq");
-    if (c.link != "memq" && c.link != "acoustic")
-      l.fail("type", "must be memq or acoustic (got '" + c.link + "')");
-    c.acoustic.latency_s = l.getDouble("latency_s", 0.0);
-    l.checkNonNegative("latency_s", c.acoustic.latency_s);
-    c.acoustic.bitrate_bps = l.getDouble("bitrate_bps", 0.0);
-    l.checkNonNegative("bitrate_bps", c.acoustic.bitrate_bps);
-    c.acoustic.loss_probability = l.getDouble("loss_probability", 0.0);
-    if (!(c.acoustic.loss_probability >= 0.0 && c.acoustic.loss_probability < 1.0))
-      l.fail("loss_probability", "must be in [0, 1)");
-    c.acoustic.seed = static_cast<uint64_t>(l.getInt("seed", 1));
+    static const char* const kModelKeys[] = {"profile", "rate_hz", "bitrate_bps", "latency_s", "jitter_s",
+                                             "loss",    "burst",   "tdma",        "seed"};
+    c.link = l.getString("type", l.has("profile") ? "model" : "memq");
+    if (c.link != "memq" && c.link != "model") l.fail("type", "must be memq or model (got '" + c.link + "')");
+    if (c.link == "memq") {
+      for (const char* k : kModelKeys)
+        if (l.has(k)) l.fail(k, "applies to type: model only (memq is the in-process LCM transport)");
+    } else {
+      coop::LinkParams& p = c.link_model;
+      try {
+        p = coop::linkProfile(l.getString("profile", "ideal"));
+      } catch (const std::invalid_argument& e) {
+        l.fail("profile", e.what());
+      }
+      p.rate_hz = l.getDouble("rate_hz", p.rate_hz);
+      p.bitrate_bps = l.getDouble("bitrate_bps", p.bitrate_bps);
+      p.latency_s = l.getDouble("latency_s", p.latency_s);
+      p.jitter_s = l.getDouble("jitter_s", p.jitter_s);
+      p.loss = l.getDouble("loss", p.loss);
+      p.burst = l.getDouble("burst", p.burst);
+      p.tdma = l.getBool("tdma", p.tdma);
+      const int seed = l.getInt("seed", static_cast<int>(p.seed));
+      if (seed < 0) l.fail("seed", "must be >= 0 (got " + std::to_string(seed) + ")");
+      p.seed = static_cast<uint64_t>(seed);
+      coop::validate(p, l.file() + ": " + l.path());  // "FILE: link: KEY: problem"
+    }
     l.finish();
   }
   auto list = root.childList("agents");
@@ -198,8 +215,12 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     bus_ = std::make_unique<LcmBus>("memq://");
     for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<LcmLink>(*bus_, 64 * coop::kMaxAgents));
   } else {
-    medium_ = std::make_unique<AcousticMedium>(cfg_.acoustic);
-    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<AcousticLink>(*medium_));
+    try {
+      medium_ = std::make_unique<ModelMedium>(cfg_.link_model, N, cfg_.dt);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + "link: " + e.what());
+    }
+    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<ModelLink>(*medium_, i));
   }
 
   // Records.

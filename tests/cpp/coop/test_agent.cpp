@@ -165,8 +165,8 @@ TEST(CoopAgent, ConstrainedRetuneMeetsTheConstraintAndKeepsSafetyRows) {
   // under the agent's own solve (partially active rows are not held exactly by iCAT itself: the
   // manipulability row at a ~ 0.5 yields to the object task in every scheme, algorithm.md 3.1).
   Pair p(PolicyKind::Projected, Law::Constrained);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   double worstConstraint = 0.0, worstConstrained = 0.0, worstOneRun = 0.0, worstHybrid = 0.0;
   for (int n = 0; n < 6000; ++n) {
     ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok) << n;
@@ -247,8 +247,8 @@ TEST(CoopAgent, AgreementDelayCombinesTheSameSlotOutOfPhase) {
 TEST(CoopAgent, SilentPartnerFadesIntoTheObjectHoldAndBack) {
   const double dt = 0.01;
   Pair p(PolicyKind::Weighted, Law::Constrained, 0);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   Link* links[2] = {&la, &lb};
   const AgentConfig& cfg = p.agents[0]->config();
   const double maxStep = 3.14159265358979323846 / 2.0 * dt / cfg.transition_time + 1e-12;  // bell slope
@@ -306,8 +306,8 @@ TEST(CoopAgent, SilentPartnerFadesIntoTheObjectHoldAndBack) {
 TEST(CoopAgent, FadeReversedMidwayContinuesFromTheCurrentFactor) {
   const double dt = 0.01;
   Pair p(PolicyKind::Mean, Law::Paper, 0);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   Link* links[2] = {&la, &lb};
   double prev = 1.0, lowest = 1.0;
   for (int n = 0; n < 400; ++n) {
@@ -392,11 +392,11 @@ TEST(CoopAgent, BadMessagesNeverReachTheSolver) {
 
 TEST(CoopAgent, LostPacketsAreHeldAndCounted) {
   Pair p(PolicyKind::Weighted);
-  AcousticParams ap;
-  ap.loss_probability = 0.2;
+  LinkParams ap;
+  ap.loss = 0.2;
   ap.seed = 3;
-  AcousticMedium medium(ap);
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(ap, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   int stale = 0;
   for (int n = 0; n < 500; ++n) {
     ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
@@ -412,7 +412,7 @@ TEST(CoopAgent, LostPacketsAreHeldAndCounted) {
 
 TEST(CoopAgent, CycleIsAllocationFree) {
   // The real agent cycle (positions, kinematics, tasks, the law's proposal and re-tune, exchange
-  // encode/decode/validation, history, combine, fade, scale) over the simulated acoustic link, which
+  // encode/decode/validation, history, combine, fade, scale) over the model link, which
   // does not allocate. Over LCM the same cycle allocates only inside liblcm's publish/handle
   // (CoopLink.MemqAllocatesInsideLiblcm). Both laws, synchronous and with one cycle of delay, and a
   // run through a fade (a silent partner) so that every branch of the cycle is measured.
@@ -420,16 +420,16 @@ TEST(CoopAgent, CycleIsAllocationFree) {
     for (int delay : {0, 1})
       for (PolicyKind k : {PolicyKind::Mean, PolicyKind::Weighted, PolicyKind::Projected}) {
         Pair p(k, law, delay);
-        AcousticMedium medium(AcousticParams{});
-        AcousticLink la(medium), lb(medium);
+        ModelMedium medium(LinkParams{}, 2);
+        ModelLink la(medium, 0), lb(medium, 1);
         for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
         uvms::testing::AllocationCounter counter;
         for (int n = 20; n < 220; ++n) p.cycle(n, la, lb, 0.01);
         EXPECT_EQ(counter.count(), 0u) << policyName(k) << " " << lawName(law) << " d=" << delay;
       }
   Pair p(PolicyKind::Weighted, Law::Constrained, 1);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   for (int n = 0; n < 20; ++n) ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
   CoopAgent& a = *p.agents[0];
   uvms::testing::AllocationCounter counter;
@@ -444,8 +444,8 @@ TEST(CoopAgent, CycleIsAllocationFree) {
 
 TEST(CoopAgent, NonFiniteStateGivesZeroCommand) {
   Pair p(PolicyKind::Weighted);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   ASSERT_EQ(p.cycle(0, la, lb, 0.01), Status::Ok);
   UvmsState bad = p.states[0];
   bad.q(3) = std::numeric_limits<double>::quiet_NaN();
@@ -462,8 +462,8 @@ TEST(CoopAgent, PartnerPositionsComeFromTheLinkAndAreExtrapolated) {
   // position_period 1 s: the partner's positions of slots 0, 100 and 200 arrive; at slot 250 the
   // vehicle-distance task sees p200 + (p200 - p100) * 50 / 100, the linear extrapolation.
   Pair p(PolicyKind::Weighted);
-  AcousticMedium medium(AcousticParams{});
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(LinkParams{}, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   Vector3 sent[3];
   for (int n = 0; n <= 250; ++n) {
     if (n % 100 == 0) sent[n / 100] = p.states[1].wTv.translation();

@@ -1,5 +1,6 @@
 // Links: LCM memq:// (one process), file:// (deterministic, across processes), udpm:// (only inside a
-// private network namespace created by the test), and the simulated acoustic link.
+// private network namespace created by the test), and the link model's ModelLink (more in
+// test_link_model.cpp).
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/wait.h>
@@ -199,12 +200,12 @@ TEST(CoopLink, UdpmInsidePrivateNetworkNamespace) {
                                        "creation failed, 20+k: message k not delivered, 40/41: bad content";
 }
 
-TEST(CoopLink, AcousticLatencyAndBitrate) {
-  AcousticParams p;
+TEST(CoopLink, ModelLatencyAndBitrate) {
+  LinkParams p;
   p.latency_s = 0.5;
   p.bitrate_bps = 1000.0;  // a 70-byte message takes 0.56 s of air time
-  AcousticMedium medium(p);
-  AcousticLink la(medium), lb(medium);
+  ModelMedium medium(p, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   Exchange ea(cfg(1, {2})), eb(cfg(2, {1}));
   ExchangeSink sb(eb);
   ASSERT_EQ(ea.packProposal(prop(1, 0)), Status::Ok);
@@ -224,11 +225,11 @@ TEST(CoopLink, AcousticLatencyAndBitrate) {
   EXPECT_EQ(lb.receive(1.65, sb), 0);
   EXPECT_EQ(lb.receive(1.67, sb), 1);
   // Two senders: delivered in arrival order, not in send order.
-  AcousticParams q;
+  LinkParams q;
   q.latency_s = 0.1;
   q.bitrate_bps = 800.0;
-  AcousticMedium m2(q);
-  AcousticLink a(m2), b(m2), c(m2);
+  ModelMedium m2(q, 3);
+  ModelLink a(m2, 0), b(m2, 1), c(m2, 2);
   Exchange xa(cfg(1, {2, 3}, PolicyKind::Projected)), xb(cfg(2, {1, 3})), xc(cfg(3, {1, 2}));
   ASSERT_EQ(xa.packProposal(prop(1, 0)), Status::Ok);  // 238 bytes: 2.38 s
   ASSERT_EQ(xb.packProposal(prop(2, 0)), Status::Ok);  // 70 bytes: 0.7 s
@@ -241,13 +242,13 @@ TEST(CoopLink, AcousticLatencyAndBitrate) {
   EXPECT_EQ(rec.channels[1], "COOP_BAR_TWIST_EXT");
 }
 
-TEST(CoopLink, AcousticLossIsDeterministic) {
+TEST(CoopLink, ModelLossIsDeterministic) {
   auto run = [](uint64_t seed, std::vector<int>* arrived) {
-    AcousticParams p;
-    p.loss_probability = 0.3;
+    LinkParams p;
+    p.loss = 0.3;
     p.seed = seed;
-    AcousticMedium medium(p);
-    AcousticLink la(medium), lb(medium);
+    ModelMedium medium(p, 2);
+    ModelLink la(medium, 0), lb(medium, 1);
     Exchange ea(cfg(1, {2})), eb(cfg(2, {1}));
     ExchangeSink sb(eb);
     for (int seq = 0; seq < 2000; ++seq) {
@@ -271,16 +272,25 @@ TEST(CoopLink, AcousticLossIsDeterministic) {
   int fresh = 0;
   for (int v : a1) fresh += v;
   EXPECT_EQ(static_cast<uint64_t>(fresh), 2000u - lost1);
-  EXPECT_THROW(AcousticMedium(AcousticParams{-1.0, 0.0, 0.0, 1, 16}), std::invalid_argument);
-  EXPECT_THROW(AcousticMedium(AcousticParams{0.0, 0.0, 1.0, 1, 16}), std::invalid_argument);
+  LinkParams late;
+  late.latency_s = -1.0;
+  EXPECT_THROW(ModelMedium(late, 2), std::invalid_argument);
+  LinkParams allLost;
+  allLost.loss = 1.0;
+  EXPECT_THROW(ModelMedium(allLost, 2), std::invalid_argument);
+  EXPECT_THROW(ModelMedium(LinkParams{}, 2, 0.01, 0), std::invalid_argument);
+  ModelMedium m(LinkParams{}, 2);
+  ModelLink first(m, 0);
+  EXPECT_THROW(ModelLink(m, 0), std::invalid_argument);  // taken
+  EXPECT_THROW(ModelLink(m, 2), std::invalid_argument);  // out of range
 }
 
-TEST(CoopLink, AcousticLinkIsAllocationFree) {
-  AcousticParams p;
+TEST(CoopLink, ModelLinkIsAllocationFree) {
+  LinkParams p;
   p.latency_s = 0.02;
-  p.loss_probability = 0.1;
-  AcousticMedium medium(p);
-  AcousticLink la(medium), lb(medium);
+  p.loss = 0.1;
+  ModelMedium medium(p, 2);
+  ModelLink la(medium, 0), lb(medium, 1);
   Exchange ea(cfg(1, {2})), eb(cfg(2, {1}));
   ExchangeSink sa(ea), sb(eb);
   uvms::testing::AllocationCounter counter;

@@ -4,7 +4,9 @@
 #include <lcm/eventlog.h>
 
 #include <cstdio>
+#include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 
 #include "support/alloc_counter.hpp"
@@ -242,15 +244,15 @@ TEST(CoopScenario, RigidObjectHoldsTheGraspsTogether) {
   EXPECT_LE(a.metrics().max_object_twist_mismatch, 1e-9);
 }
 
-TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
+TEST(CoopScenario, ModelLinkDelayIsSurvivedAndCounted) {
   // A study, not an acceptance point: 0.1 s latency at 9600 bit/s with 5 % loss. Partners' packets
   // arrive ~10 cycles late and are held; the agents keep running on finite commands (stability under
   // delay is outside algorithm.md, 12.8). The realised twists then differ between agents.
   ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
-  sc.link = "acoustic";
-  sc.acoustic.latency_s = 0.1;
-  sc.acoustic.bitrate_bps = 9600.0;
-  sc.acoustic.loss_probability = 0.05;
+  sc.link = "model";
+  sc.link_model.latency_s = 0.1;
+  sc.link_model.bitrate_bps = 9600.0;
+  sc.link_model.loss = 0.05;
   ScenarioOptions o;
   o.duration = 5.0;
   CoopScenario s(sc, o);
@@ -262,6 +264,78 @@ TEST(CoopScenario, AcousticDelayIsSurvivedAndCounted) {
   EXPECT_EQ(s.metrics().failed_cycles, 0);
   EXPECT_GT(s.metrics().max_object_twist_mismatch, 1e-6);  // delay breaks the exact constraint
   for (int i = 0; i < 2; ++i) EXPECT_TRUE(s.records(i).realised.allFinite());
+}
+
+// coop_2.yaml with its link block replaced (agent_config made absolute: the copy lives elsewhere).
+std::string scenarioWithLink(const std::string& name, const std::string& link) {
+  std::ifstream in(cfg("coop_2.yaml"));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string s = text.str();
+  s.replace(s.find("agent_config: agent_coop.yaml"), 29, "agent_config: " + cfg("agent_coop.yaml"));
+  const std::size_t a = s.find("\nlink:\n"), b = s.find("\n# Agent i grasps");
+  s.replace(a + 1, b - a, link + "\n");
+  const std::string path = uvms::testing::tempPath(name);
+  std::ofstream(path) << s;
+  return path;
+}
+
+std::string loadError(const std::string& path) {
+  try {
+    loadScenario(path);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CoopScenario, LinkBlockProfileGivesDefaultsKeysOverride) {
+  const std::string memq = scenarioWithLink("link_memq.yaml", "link: {type: memq}");
+  EXPECT_EQ(loadScenario(memq).link, "memq");
+  const std::string none = scenarioWithLink("link_none.yaml", "");
+  EXPECT_EQ(loadScenario(none).link, "memq");
+  // A profile makes the model the default type; the other keys override its numbers.
+  const std::string ac =
+      scenarioWithLink("link_acoustic.yaml", "link: {profile: acoustic, loss: 0.1, seed: 3}");
+  ScenarioConfig c = loadScenario(ac);
+  EXPECT_EQ(c.link, "model");
+  EXPECT_EQ(c.link_model.profile, "acoustic");
+  EXPECT_EQ(c.link_model.loss, 0.1);
+  EXPECT_EQ(c.link_model.seed, 3u);
+  EXPECT_EQ(c.link_model.latency_s, linkProfile("acoustic").latency_s);
+  EXPECT_EQ(c.link_model.bitrate_bps, 460.0);
+  EXPECT_TRUE(c.link_model.tdma);
+  const std::string all = scenarioWithLink(
+      "link_all.yaml",
+      "link: {type: model, rate_hz: 10, bitrate_bps: 9600, latency_s: 0.2, jitter_s: 0.05, loss: 0.3, burst: "
+      "2.5, tdma: true, seed: 9}");
+  c = loadScenario(all);
+  EXPECT_EQ(c.link_model.profile, "ideal");
+  EXPECT_EQ(c.link_model.rate_hz, 10.0);
+  EXPECT_EQ(c.link_model.bitrate_bps, 9600.0);
+  EXPECT_EQ(c.link_model.latency_s, 0.2);
+  EXPECT_EQ(c.link_model.jitter_s, 0.05);
+  EXPECT_EQ(c.link_model.loss, 0.3);
+  EXPECT_EQ(c.link_model.burst, 2.5);
+  EXPECT_TRUE(c.link_model.tdma);
+  EXPECT_EQ(c.link_model.seed, 9u);
+  // Errors name the file, the key and the problem.
+  const std::string f1 = scenarioWithLink("link_bad1.yaml", "link: {type: acoustic}");
+  EXPECT_EQ(loadError(f1), f1 + ": link.type: must be memq or model (got 'acoustic')");
+  const std::string f2 = scenarioWithLink("link_bad2.yaml", "link: {type: memq, loss: 0.1}");
+  EXPECT_EQ(loadError(f2),
+            f2 + ": link.loss: applies to type: model only (memq is the in-process LCM transport)");
+  const std::string f3 = scenarioWithLink("link_bad3.yaml", "link: {profile: acoustic, loss: 1.5}");
+  EXPECT_EQ(loadError(f3), f3 + ": link: loss: must be in [0, 1) (got 1.5)");
+  const std::string f4 = scenarioWithLink("link_bad4.yaml", "link: {profile: sonar}");
+  EXPECT_NE(loadError(f4).find(f4 + ": link.profile: unknown link profile 'sonar' (one of: ideal, tether"),
+            std::string::npos);
+  const std::string f5 = scenarioWithLink("link_bad5.yaml", "link: {profile: ideal, latency: 0.1}");
+  EXPECT_NE(loadError(f5).find(f5 + ": link.latency: "), std::string::npos);
+  // A TDMA slot shorter than the scenario's cycle is refused when the scenario is built.
+  ScenarioConfig fast = loadScenario(ac);
+  fast.link_model.rate_hz = 500.0;
+  EXPECT_THROW(CoopScenario s(fast), std::invalid_argument);
 }
 
 TEST(CoopScenario, ConfigurationErrors) {
@@ -282,7 +356,7 @@ TEST(CoopScenario, ConfigurationErrors) {
 TEST(CoopScenario, StepIsAllocationFree) {
   // The whole scenario step (all agents, positions, records, metrics) without a log.
   ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
-  sc.link = "acoustic";
+  sc.link = "model";
   for (Law law : {Law::Paper, Law::Constrained}) {
     sc.law = law;
     ScenarioOptions o;

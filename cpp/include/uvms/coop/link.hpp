@@ -4,16 +4,16 @@
 //   * LcmBus / LcmLink: a real LCM instance (memq:// in one process, file:// for deterministic logs
 //     across processes, udpm:// on a network). Several agents of one process share one LcmBus, each
 //     with its own LcmLink endpoint (its own receive queue of byte strings).
-//   * AcousticMedium / AcousticLink: a deterministic simulated acoustic channel for studies: fixed
-//     latency, serialisation at a finite bit rate (per sender, queued), and pseudo-random loss from a
-//     seeded generator (the same seed gives the same losses on every machine).
+//   * ModelMedium / ModelLink: the simulated tether, optical or acoustic channel of LinkModel
+//     (link_model.hpp): air time at a finite bit rate, latency and jitter, seeded losses (independent
+//     or in bursts), TDMA slots, half-duplex modems; the same seed gives the same run on every machine.
 // Receiving is non-blocking: receive(t, sink) hands every message that has arrived by time t to the
 // sink (normally the agent's Exchange, which validates it). Time is an argument, never the wall clock.
 //
 // Allocation: the endpoints' queues are preallocated; LcmLink::send/receive call into liblcm, whose
 // providers allocate per message (memq copies every published message into a heap node, udpm/file
 // allocate receive buffers), so LCM link I/O is outside the allocation-free part of the cycle. The
-// acoustic link does not allocate after construction.
+// model link does not allocate after construction.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "uvms/coop/link_model.hpp"
 #include "uvms/coop/messages.hpp"
 #include "uvms/core/status.hpp"
 
@@ -51,9 +52,10 @@ struct LinkCounters {
   uint64_t sent = 0, send_failed = 0;
   uint64_t received = 0;
   uint64_t dropped_overflow = 0;  // receive queue full
-  uint64_t dropped_busy = 0;      // acoustic: sent while the modem was still transmitting
+  uint64_t dropped_busy = 0;      // model: sent while the modem was still transmitting (half duplex)
+  uint64_t dropped_schedule = 0;  // model: outside the sender's schedule (TDMA slot, rate, slot overrun)
   uint64_t dropped_oversize = 0;  // message larger than kMaxMessageBytes
-  uint64_t lost = 0;              // acoustic: lost by the channel model
+  uint64_t lost = 0;              // model: copies of sent messages lost on the way to a receiver
   uint64_t bytes_sent = 0;
 };
 
@@ -141,42 +143,45 @@ class LcmLink final : public Link {
   ByteQueue queue_;
 };
 
-struct AcousticParams {
-  double latency_s = 0.0;         // propagation + processing delay
-  double bitrate_bps = 0.0;       // 0: infinite (no serialisation delay)
-  double loss_probability = 0.0;  // per message, independent, in [0, 1)
-  uint64_t seed = 1;              // loss generator seed
-  int queue_capacity = 1024;      // in-flight messages
-};
+class ModelLink;
 
-class AcousticLink;
-
-// A broadcast channel shared by AcousticLink endpoints (one per agent). Throws std::invalid_argument
-// on negative latency/bitrate or a loss probability outside [0, 1).
-class AcousticMedium {
+// A broadcast medium on one LinkModel (link_model.hpp): the simulated tether, optical or acoustic
+// channel of `numAgents` agents, ModelLink i being agent index i of the model (its TDMA slot, its
+// phase). Throws std::invalid_argument for invalid parameters (validate, scheduleFor).
+class ModelMedium {
  public:
-  explicit AcousticMedium(const AcousticParams& p);
-  const AcousticParams& params() const noexcept { return p_; }
+  ModelMedium(const LinkParams& p, int numAgents, double cycle_s = 0.01, int queueCapacity = 1024);
+  ModelMedium(const ModelMedium&) = delete;
+  ModelMedium& operator=(const ModelMedium&) = delete;
+  const LinkModel& model() const noexcept { return model_; }
 
  private:
-  friend class AcousticLink;
-  double uniform() noexcept;  // deterministic in [0, 1)
-  AcousticParams p_;
-  uint64_t state_;
-  std::vector<AcousticLink*> endpoints_;
+  friend class ModelLink;
+  LinkModel model_;
+  int queueCapacity_;
+  std::vector<ModelLink*> endpoints_;  // by agent index; nullptr: not attached
+  Delivery delivery_;                  // scratch of send()
 };
 
-class AcousticLink final : public Link {
+// Agent `index`'s endpoint of a ModelMedium. A transmission the model rejects (see link_model.hpp)
+// returns Status::Rejected and is counted in dropped_busy (half duplex) or dropped_schedule (the
+// discipline); a sender does not hear itself.
+class ModelLink final : public Link {
  public:
-  explicit AcousticLink(AcousticMedium& medium);
-  ~AcousticLink() override;
+  // Throws std::invalid_argument for an index out of range or already attached.
+  ModelLink(ModelMedium& medium, int index);
+  ~ModelLink() override;
   Status send(const char* channel, const uint8_t* data, int size, double t) noexcept override;
   int receive(double t, MessageSink& sink) noexcept override;
+  int index() const noexcept { return index_; }
+  const ExchangeSchedule& schedule() const noexcept { return medium_.model_.schedule(index_); }
+  TxVerdict lastVerdict() const noexcept { return last_; }
 
  private:
-  AcousticMedium& medium_;
+  ModelMedium& medium_;
+  int index_;
   ByteQueue inbox_;
-  double txFreeAt_ = 0.0;  // the sender's modem is busy until this time
+  TxVerdict last_ = TxVerdict::Sent;
 };
 
 }  // namespace uvms::coop

@@ -1,7 +1,7 @@
 // N-agent cooperative transport scenario (algorithm.md 8, 9, 10 checks 16-21): N >= 2 single-arm
 // UVMS agents grasp one rigid object and carry it to a goal. Each agent is a coop::CoopAgent with its
 // own model, estimate and hierarchy; they exchange only encoded LCM messages over a link (LCM memq://
-// in this process, or the simulated acoustic channel), the partner vehicle positions of the
+// in this process, or the link model of link_model.hpp), the partner vehicle positions of the
 // vehicle-distance task included (no oracle). The cycle is synchronous, as in the paper (agreement
 // delay 0, slot = step index): all agents optimise, publish their proposal (and position when due),
 // receive, coordinate, publish their scale factor, receive, finish; then each agent's state is
@@ -20,7 +20,9 @@
 //   dt, duration                 [s]
 //   object_start: {position, rpy_deg}   goal: {position, rpy_deg}
 //   goal_tolerance_m, goal_tolerance_rad
-//   link: {type: memq|acoustic, latency_s, bitrate_bps, loss_probability, seed}
+//   link: {type: memq|model, profile, rate_hz, bitrate_bps, latency_s, jitter_s, loss, burst, tdma, seed}
+//                                memq (the default without a profile) or the link model; the profile
+//                                (link_model.hpp linkProfile) gives the defaults, every other key overrides
 //   agents: [{id, grasp_yaw_deg}, ...]  agent i grasps the object rotated by grasp_yaw about the
 //           object z axis; its vehicle starts where its arm, at the nominal posture q0, holds it.
 //
@@ -64,8 +66,8 @@ struct ScenarioConfig {
   Isometry object_start = Isometry::Identity();
   Isometry goal = Isometry::Identity();
   double goal_tolerance_m = 0.01, goal_tolerance_rad = 0.01;
-  std::string link = "memq";  // memq | acoustic
-  coop::AcousticParams acoustic;
+  std::string link = "memq";    // memq | model
+  coop::LinkParams link_model;  // type model
   std::vector<ScenarioAgent> agents;
 };
 
@@ -189,7 +191,7 @@ class CoopScenario {
   std::vector<std::unique_ptr<coop::CoopAgent>> agents_;
   std::vector<UvmsState> states_;
   std::unique_ptr<coop::LcmBus> bus_;
-  std::unique_ptr<coop::AcousticMedium> medium_;
+  std::unique_ptr<coop::ModelMedium> medium_;
   std::vector<std::unique_ptr<coop::Link>> links_;
   std::vector<AgentRecords> rec_;
   std::vector<std::unique_ptr<TelemetryLog>> tlogs_;
