@@ -45,8 +45,8 @@ Recorded record(const std::string& scenario, const std::string& policy, double d
 
 void coopCycle(benchmark::State& st, const std::string& policy, const std::string& law) {
   const Recorded rec = record("coop_2.yaml", policy, 60.0);
-  // A fresh 2-agent pair: agent 0 is timed; agent 1's proposals reach it over a zero-latency
-  // acoustic link once, then are held (ZOH) - the combination costs the same. The partner's recorded
+  // A fresh 2-agent pair: agent 0 is timed; agent 1's proposals reach it over the scenario's link in
+  // the first cycles, then are held (ZOH) - the combination costs the same. The partner's recorded
   // position arrives every cycle as its message (decoded and validated by the exchange); the
   // exchange timeout is off so that the agent never fades.
   ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));

@@ -1,6 +1,6 @@
 // Python bindings of the coop component (uvms._core.coop): exchange codec and validation, coordination
-// policies, and the N-agent cooperative scenario runner of the sim component (sim/coop_scenario.hpp)
-// with its per-agent records and metrics.
+// policies, the link model (bind_link.cpp), and the N-agent cooperative scenario runner of the sim
+// component (sim/coop_scenario.hpp) with its per-agent records and metrics.
 // Configuration errors (std::invalid_argument) arrive in Python as ValueError.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
@@ -15,6 +15,8 @@
 namespace py = pybind11;
 
 namespace uvms::python {
+
+void bindLink(py::module_& m);  // bind_link.cpp: the link model
 
 namespace {
 
@@ -60,6 +62,7 @@ py::dict linkDict(const LinkCounters& c) {
   d["received"] = c.received;
   d["dropped_overflow"] = c.dropped_overflow;
   d["dropped_busy"] = c.dropped_busy;
+  d["dropped_schedule"] = c.dropped_schedule;
   d["dropped_oversize"] = c.dropped_oversize;
   d["lost"] = c.lost;
   d["bytes_sent"] = c.bytes_sent;
@@ -160,6 +163,7 @@ py::dict recordsDict(const CoopScenario& s, int i) {
 }  // namespace
 
 void bindCoop(py::module_& m) {
+  bindLink(m);
   m.def(
       "encoded_size", [](const std::string& policy) { return encodedSize(parsePolicy(policy)); },
       py::arg("policy"),

@@ -6,8 +6,9 @@ the two cooperative laws (``paper``: the two-run scheme of the paper's eqs. 11-1
 one-run proposal re-tuned by a second iCAT solve under the cooperation constraint, config/README.md);
 the agents exchange only encoded LCM messages (six numbers plus agent id and sequence number per
 cycle for the paper's policy, seven with mu, 28 for the extended policy, one scale factor, and the
-vehicle position every position_period), in this process over LCM memq:// or over the simulated
-acoustic link.
+vehicle position every position_period), in this process over LCM memq:// or over the link model
+(``LinkModel``: a tether, optical or acoustic link with air time, latency, losses and TDMA slots;
+config/README.md, "Inter-vehicle link").
 
     run = CoopRun(agents=2, policy="weighted", law="constrained", log_path="out/log.lcm")
     run.run()
@@ -37,6 +38,13 @@ scale_encoded_size = _coop.scale_encoded_size
 position_encoded_size = _coop.position_encoded_size
 combine = _coop.combine
 admissible_subspace = _coop.admissible_subspace
+LinkParams = _coop.LinkParams
+LinkModel = _coop.LinkModel
+ExchangeSchedule = _coop.ExchangeSchedule
+link_profile = _coop.link_profile
+link_profile_names = _coop.link_profile_names
+schedule_for = _coop.schedule_for
+air_time = _coop.air_time
 
 POLICIES = ("mean", "weighted", "projected")
 LAWS = tuple(_coop.LAWS)

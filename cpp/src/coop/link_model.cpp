@@ -313,6 +313,7 @@ Status LinkModel::transmit(int sender, int bytes, double t, Delivery& out) noexc
   const bool valid = sender >= 0 && sender < n_ && bytes >= 0 && std::isfinite(t);
   const int32_t slot = valid ? sched_[static_cast<std::size_t>(sender)].slotAt(t) : 0;
   out.verdict = valid ? check(sender, bytes, t, slot) : TxVerdict::Invalid;
+  last_ = out.verdict;
   if (out.verdict != TxVerdict::Sent) {
     count(out.verdict);
     return out.verdict == TxVerdict::Invalid ? Status::InvalidArgument : Status::Rejected;

@@ -215,7 +215,8 @@ def _add_coop_parser(subparsers) -> argparse.ArgumentParser:
         help="N vehicles carrying one object, exchanging six numbers per cycle over LCM",
         description="Cooperative transport (paper section IV, eqs. 10-14): each vehicle runs its own "
         "controller and cooperative law, and the agents exchange only encoded LCM messages (LCM memq:// in "
-        "this process, or the simulated acoustic link of the scenario YAML), the vehicle positions for the "
+        "this process, or the link model of the scenario YAML's link block, config/README.md), the vehicle "
+        "positions for the "
         "vehicle-distance task included. Writes log.lcm (all agents and every exchanged message), "
         "summary.json and plots (per agent and the object path) into --out.",
     )

@@ -22,7 +22,7 @@
 // have not arrived are held and counted).
 //
 // optimise(), coordinate() and finish() allocate nothing, lock nothing, throw nothing. LCM link I/O
-// allocates inside liblcm (see link.hpp); the acoustic link does not. NaN/Inf anywhere -> an error
+// allocates inside liblcm (see link.hpp); the model link (ModelLink) does not. NaN/Inf anywhere -> an error
 // status and a zero command.
 #pragma once
 #include <array>

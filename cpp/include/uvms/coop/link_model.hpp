@@ -144,6 +144,7 @@ class LinkModel {
     return sched_[static_cast<std::size_t>(agent)];
   }
   const LinkModelCounters& counters() const noexcept { return c_; }
+  TxVerdict lastVerdict() const noexcept { return last_; }  // of the last transmit
 
  private:
   struct Rng {  // splitmix64: deterministic and platform independent
@@ -170,6 +171,7 @@ class LinkModel {
   std::vector<double> busyUntil_;    // per sender
   std::vector<int64_t> lastWindow_;  // per sender: window of its last accepted transmission
   LinkModelCounters c_;
+  TxVerdict last_ = TxVerdict::Sent;
 };
 
 }  // namespace uvms::coop
