@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "uvms/coop/grasp.hpp"
+#include "uvms/coop/link_model.hpp"
 #include "uvms/model/lie.hpp"
 #include "uvms/sim/mission.hpp"
 #include "uvms/sim/telemetry.hpp"
@@ -19,13 +20,13 @@
 
 namespace uvms::sim {
 
-using coop::AcousticLink;
-using coop::AcousticMedium;
 using coop::AgentConfig;
 using coop::AgentCycle;
 using coop::CoopAgent;
 using coop::LcmBus;
 using coop::LcmLink;
+using coop::ModelLink;
+using coop::ModelMedium;
 using coop::PolicyKind;
 
 namespace {
@@ -100,18 +101,35 @@ ScenarioConfig loadScenario(const std::string& path) {
   c.goal_tolerance_rad = root.getDouble("goal_tolerance_rad", 0.01);
   root.checkPositive("goal_tolerance_rad", c.goal_tolerance_rad);
   if (root.has("link")) {
+    // link: {type: memq|model, profile, <model keys>}: the profile gives the defaults, every other key
+    // overrides one (link_model.hpp; config/README.md, "Inter-vehicle link").
     ConfigMap l = root.child("link");
-    c.link = l.getString("type", "memq");
-    if (c.link != "memq" && c.link != "acoustic")
-      l.fail("type", "must be memq or acoustic (got '" + c.link + "')");
-    c.acoustic.latency_s = l.getDouble("latency_s", 0.0);
-    l.checkNonNegative("latency_s", c.acoustic.latency_s);
-    c.acoustic.bitrate_bps = l.getDouble("bitrate_bps", 0.0);
-    l.checkNonNegative("bitrate_bps", c.acoustic.bitrate_bps);
-    c.acoustic.loss_probability = l.getDouble("loss_probability", 0.0);
-    if (!(c.acoustic.loss_probability >= 0.0 && c.acoustic.loss_probability < 1.0))
-      l.fail("loss_probability", "must be in [0, 1)");
-    c.acoustic.seed = static_cast<uint64_t>(l.getInt("seed", 1));
+    static const char* const kModelKeys[] = {"profile", "rate_hz", "bitrate_bps", "latency_s", "jitter_s",
+                                             "loss",    "burst",   "tdma",        "seed"};
+    c.link = l.getString("type", l.has("profile") ? "model" : "memq");
+    if (c.link != "memq" && c.link != "model") l.fail("type", "must be memq or model (got '" + c.link + "')");
+    if (c.link == "memq") {
+      for (const char* k : kModelKeys)
+        if (l.has(k)) l.fail(k, "applies to type: model only (memq is the in-process LCM transport)");
+    } else {
+      coop::LinkParams& p = c.link_model;
+      try {
+        p = coop::linkProfile(l.getString("profile", "ideal"));
+      } catch (const std::invalid_argument& e) {
+        l.fail("profile", e.what());
+      }
+      p.rate_hz = l.getDouble("rate_hz", p.rate_hz);
+      p.bitrate_bps = l.getDouble("bitrate_bps", p.bitrate_bps);
+      p.latency_s = l.getDouble("latency_s", p.latency_s);
+      p.jitter_s = l.getDouble("jitter_s", p.jitter_s);
+      p.loss = l.getDouble("loss", p.loss);
+      p.burst = l.getDouble("burst", p.burst);
+      p.tdma = l.getBool("tdma", p.tdma);
+      const int seed = l.getInt("seed", static_cast<int>(p.seed));
+      if (seed < 0) l.fail("seed", "must be >= 0 (got " + std::to_string(seed) + ")");
+      p.seed = static_cast<uint64_t>(seed);
+      coop::validate(p, l.file() + ": " + l.path());  // "FILE: link: KEY: problem"
+    }
     l.finish();
   }
   auto list = root.childList("agents");
@@ -160,17 +178,22 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
   const int N = static_cast<int>(cfg_.agents.size());
 
-  // Exchange timing from the link: synchronous (the paper) on an LCM memq:// link; otherwise the delayed
-  // exchange, combining the proposals of slot k - d with d covering the link's delay (air time of the
-  // largest exchange message included) plus the cycle in which the message is sent.
+  // Exchange timing from the link: synchronous (the paper) on LCM memq:// or a model link without delay
+  // and rate limit; otherwise the delayed exchange (agent.hpp), combining the proposals of slot k - d, d
+  // covering the link's delay (air time of what one agent sends in a slot included) plus the cycle in
+  // which the message is sent. interval: how often one agent transmits.
   double interval = cfg_.dt;
-  if (cfg_.link != "memq") {
-    const double bytes = coop::encodedSize(cfg_.policy.kind) + coop::scaleEncodedSize();
-    const double air = cfg_.acoustic.bitrate_bps > 0.0 ? 8.0 * bytes / cfg_.acoustic.bitrate_bps : 0.0;
-    agreementDelay_ = static_cast<int>(std::ceil((cfg_.acoustic.latency_s + air) / cfg_.dt - 1e-9)) + 1;
+  const coop::LinkParams& lp = cfg_.link_model;
+  const bool modelLink = cfg_.link != "memq";
+  if (modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 || lp.bitrate_bps > 0.0)) {
+    const int bytes = coop::encodedSize(cfg_.policy.kind) + coop::scaleEncodedSize();
+    const double delay = lp.latency_s + lp.jitter_s + coop::airTime(lp, bytes);
+    agreementDelay_ = static_cast<int>(std::ceil(delay / cfg_.dt - 1e-9)) + 1;
     if (agreementDelay_ > coop::kMaxAgreementDelay)
-      throw std::invalid_argument(where + "link: the delay of " + std::to_string(agreementDelay_) +
+      throw std::invalid_argument(where + "link: a delay of " + std::to_string(agreementDelay_) +
                                   " cycles exceeds " + std::to_string(coop::kMaxAgreementDelay));
+    const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
+    interval = lp.tdma ? static_cast<double>(N) / lp.rate_hz : static_cast<double>(sch.period_cycles) * cfg_.dt;
   }
   exchangeTimeout_ = std::max(cfg_.exchange_timeout, cfg_.exchange_timeout_intervals * interval +
                                                          static_cast<double>(agreementDelay_) * cfg_.dt);
@@ -197,9 +220,7 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     ac.agreement_delay = agreementDelay_;
     ac.delayed_exchange = agreementDelay_ > 0;
     ac.predict_partners = cfg_.predict_partners;
-    ac.schedule.cycle_s = cfg_.dt;
-    ac.schedule.index = i;
-    ac.schedule.count = N;
+    if (modelLink) ac.schedule = coop::scheduleFor(lp, i, N, cfg_.dt);
     ac.estimate_period = cfg_.estimate_period;
     ac.estimate_time_constant = cfg_.estimate_time_constant;
     ac.exchange_timeout = exchangeTimeout_;
@@ -236,8 +257,12 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     bus_ = std::make_unique<LcmBus>("memq://");
     for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<LcmLink>(*bus_, 64 * coop::kMaxAgents));
   } else {
-    medium_ = std::make_unique<AcousticMedium>(cfg_.acoustic);
-    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<AcousticLink>(*medium_));
+    try {
+      medium_ = std::make_unique<ModelMedium>(cfg_.link_model, N, cfg_.dt);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + "link: " + e.what());
+    }
+    for (int i = 0; i < N; ++i) links_.push_back(std::make_unique<ModelLink>(*medium_, i));
   }
 
   // Records.

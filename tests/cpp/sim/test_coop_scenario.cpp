@@ -4,7 +4,9 @@
 #include <lcm/eventlog.h>
 
 #include <cstdio>
+#include <fstream>
 #include <map>
+#include <sstream>
 #include <string>
 
 #include "support/alloc_counter.hpp"
@@ -284,8 +286,8 @@ TEST(CoopScenario, DelayedExchangeAgreesInEveryCycle) {
   // they depend on the own estimate, so they differ between agents while the estimates converge.
   ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
   ASSERT_FALSE(sc.predict_partners);
-  sc.link = "acoustic";
-  sc.acoustic.latency_s = 0.5;
+  sc.link = "model";
+  sc.link_model.latency_s = 0.5;
   ScenarioConfig predicted = sc;
   predicted.predict_partners = true;
   CoopScenario a(sc), b(predicted);
@@ -315,9 +317,9 @@ TEST(CoopScenario, LostMessagesAreHeldAndTheObjectStretchIsBounded) {
   // 0.5 s latency and 20 % loss: a partner's lost proposal is replaced by its newest older one by the
   // agent that lost it, while the others use it, so for a while the agents' common velocities differ.
   ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
-  sc.link = "acoustic";
-  sc.acoustic.latency_s = 0.5;
-  sc.acoustic.loss_probability = 0.2;
+  sc.link = "model";
+  sc.link_model.latency_s = 0.5;
+  sc.link_model.loss = 0.2;
   CoopScenario s(sc);
   s.run();
   const ScenarioMetrics& m = s.metrics();
@@ -330,6 +332,78 @@ TEST(CoopScenario, LostMessagesAreHeldAndTheObjectStretchIsBounded) {
   EXPECT_GT(m.max_object_stretch_m, 1e-6);  // the loss does break the exact agreement
   EXPECT_LT(m.max_object_stretch_m, 2e-3);
   for (const AgentMetrics& am : m.agent) EXPECT_LE(am.final_position_error_m, 0.5e-3);
+}
+
+// coop_2.yaml with its link block replaced (agent_config made absolute: the copy lives elsewhere).
+std::string scenarioWithLink(const std::string& name, const std::string& link) {
+  std::ifstream in(cfg("coop_2.yaml"));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string s = text.str();
+  s.replace(s.find("agent_config: agent_coop.yaml"), 29, "agent_config: " + cfg("agent_coop.yaml"));
+  const std::size_t a = s.find("\nlink:\n"), b = s.find("\n# Agent i grasps");
+  s.replace(a + 1, b - a, link + "\n");
+  const std::string path = uvms::testing::tempPath(name);
+  std::ofstream(path) << s;
+  return path;
+}
+
+std::string loadError(const std::string& path) {
+  try {
+    loadScenario(path);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CoopScenario, LinkBlockProfileGivesDefaultsKeysOverride) {
+  const std::string memq = scenarioWithLink("link_memq.yaml", "link: {type: memq}");
+  EXPECT_EQ(loadScenario(memq).link, "memq");
+  const std::string none = scenarioWithLink("link_none.yaml", "");
+  EXPECT_EQ(loadScenario(none).link, "memq");
+  // A profile makes the model the default type; the other keys override its numbers.
+  const std::string ac =
+      scenarioWithLink("link_acoustic.yaml", "link: {profile: acoustic, loss: 0.1, seed: 3}");
+  ScenarioConfig c = loadScenario(ac);
+  EXPECT_EQ(c.link, "model");
+  EXPECT_EQ(c.link_model.profile, "acoustic");
+  EXPECT_EQ(c.link_model.loss, 0.1);
+  EXPECT_EQ(c.link_model.seed, 3u);
+  EXPECT_EQ(c.link_model.latency_s, linkProfile("acoustic").latency_s);
+  EXPECT_EQ(c.link_model.bitrate_bps, 460.0);
+  EXPECT_TRUE(c.link_model.tdma);
+  const std::string all = scenarioWithLink(
+      "link_all.yaml",
+      "link: {type: model, rate_hz: 10, bitrate_bps: 9600, latency_s: 0.2, jitter_s: 0.05, loss: 0.3, burst: "
+      "2.5, tdma: true, seed: 9}");
+  c = loadScenario(all);
+  EXPECT_EQ(c.link_model.profile, "ideal");
+  EXPECT_EQ(c.link_model.rate_hz, 10.0);
+  EXPECT_EQ(c.link_model.bitrate_bps, 9600.0);
+  EXPECT_EQ(c.link_model.latency_s, 0.2);
+  EXPECT_EQ(c.link_model.jitter_s, 0.05);
+  EXPECT_EQ(c.link_model.loss, 0.3);
+  EXPECT_EQ(c.link_model.burst, 2.5);
+  EXPECT_TRUE(c.link_model.tdma);
+  EXPECT_EQ(c.link_model.seed, 9u);
+  // Errors name the file, the key and the problem.
+  const std::string f1 = scenarioWithLink("link_bad1.yaml", "link: {type: acoustic}");
+  EXPECT_EQ(loadError(f1), f1 + ": link.type: must be memq or model (got 'acoustic')");
+  const std::string f2 = scenarioWithLink("link_bad2.yaml", "link: {type: memq, loss: 0.1}");
+  EXPECT_EQ(loadError(f2),
+            f2 + ": link.loss: applies to type: model only (memq is the in-process LCM transport)");
+  const std::string f3 = scenarioWithLink("link_bad3.yaml", "link: {profile: acoustic, loss: 1.5}");
+  EXPECT_EQ(loadError(f3), f3 + ": link: loss: must be in [0, 1) (got 1.5)");
+  const std::string f4 = scenarioWithLink("link_bad4.yaml", "link: {profile: sonar}");
+  EXPECT_NE(loadError(f4).find(f4 + ": link.profile: unknown link profile 'sonar' (one of: ideal, tether"),
+            std::string::npos);
+  const std::string f5 = scenarioWithLink("link_bad5.yaml", "link: {profile: ideal, latency: 0.1}");
+  EXPECT_NE(loadError(f5).find(f5 + ": link.latency: "), std::string::npos);
+  // A TDMA slot shorter than the scenario's cycle is refused when the scenario is built.
+  ScenarioConfig fast = loadScenario(ac);
+  fast.link_model.rate_hz = 500.0;
+  EXPECT_THROW(CoopScenario s(fast), std::invalid_argument);
 }
 
 TEST(CoopScenario, ConfigurationErrors) {
@@ -350,7 +424,7 @@ TEST(CoopScenario, ConfigurationErrors) {
 TEST(CoopScenario, StepIsAllocationFree) {
   // The whole scenario step (all agents, positions, records, metrics) without a log.
   ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
-  sc.link = "acoustic";
+  sc.link = "model";
   for (Law law : {Law::Paper, Law::Constrained}) {
     sc.law = law;
     ScenarioOptions o;
