@@ -46,6 +46,8 @@ py::dict countersDict(const ExchangeCounters& c) {
   d["non_finite"] = c.non_finite;
   d["invalid_value"] = c.invalid_value;
   d["out_of_bounds"] = c.out_of_bounds;
+  d["bad_tag"] = c.bad_tag;
+  d["replayed"] = c.replayed;
   d["rejected"] = c.rejected();
   d["held"] = c.held;
   d["missing"] = c.missing;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "uvms/coop/compact.hpp"
 #include "uvms/coop/retune.hpp"
 #include "uvms/icat/bells.hpp"
 #include "uvms/icat/hierarchy.hpp"
@@ -42,6 +43,12 @@ ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   e.mu_min = c.policy.mu0;
   e.mu_max = c.policy.mu0 + 2.0 * std::hypot(e.max_linear_speed, L * e.max_angular_speed);
   e.max_lead_slots = static_cast<int32_t>(std::ceil(c.exchange_timeout / c.period)) + 1;
+  e.compact = c.compact;
+  e.layout = c.compact_layout;
+  e.keys = c.keys;
+  e.period = c.period;
+  // A packet arrives at most the agreement delay after its slot; older ones are replays.
+  e.max_age_slots = c.agreement_delay + 2;
   return e;
 }
 
@@ -378,12 +385,7 @@ Status CoopAgent::sendProposal(Link& link, double t) noexcept {
 Status CoopAgent::sendPosition(Link& link, double t) noexcept {
   if (!optimised_) return Status::NotConfigured;
   const int32_t slot = cyc_.slot;
-  // Due when position_period has elapsed on the slot clock (half a period of tolerance for rounding);
-  // over a slow link only in a cycle in which this agent may transmit.
-  if (lastPositionSlot_ >= 0 &&
-      static_cast<double>(slot - lastPositionSlot_) * cfg_.period < cfg_.position_period - 0.5 * cfg_.period)
-    return Status::Ok;
-  if (delayed() && !cfg_.schedule.due(slot)) return Status::Ok;
+  if (cfg_.compact || !positionDue(slot)) return Status::Ok;  // compact: in the packet
   Status s = exchange_->packPosition(slot, cyc_.t, ctrl_->data().state.wTv.translation());
   if (!ok(s)) return s;
   s = link.send(exchange_->positionChannel().c_str(), exchange_->positionBytes(), exchange_->positionSize(),
@@ -394,18 +396,76 @@ Status CoopAgent::sendPosition(Link& link, double t) noexcept {
 
 Status CoopAgent::sendEstimate(Link& link, double t) noexcept {
   if (!optimised_) return Status::NotConfigured;
-  if (cfg_.estimate_period <= 0.0) return Status::Ok;
   const int32_t slot = cyc_.slot;
-  if (lastEstimateSlot_ >= 0 &&
-      static_cast<double>(slot - lastEstimateSlot_) * cfg_.period < cfg_.estimate_period - 0.5 * cfg_.period)
-    return Status::Ok;
-  if (delayed() && !cfg_.schedule.due(slot)) return Status::Ok;
+  if (cfg_.compact || !estimateDue(slot)) return Status::Ok;  // compact: in the packet
   // The own estimate (not the corrected one): the partners compare it with theirs of the same slot.
   Status s = exchange_->packEstimate(slot, cyc_.t, cyc_.own_object_pose);
   if (!ok(s)) return s;
   s = link.send(exchange_->estimateChannel().c_str(), exchange_->estimateBytes(), exchange_->estimateSize(), t);
   if (ok(s)) lastEstimateSlot_ = slot;
   return s;
+}
+
+// Due when the period has elapsed on the slot clock (half a period of tolerance for rounding); over a
+// slow link only in a cycle in which this agent may transmit.
+bool CoopAgent::positionDue(int32_t slot) const noexcept {
+  if (lastPositionSlot_ >= 0 &&
+      static_cast<double>(slot - lastPositionSlot_) * cfg_.period < cfg_.position_period - 0.5 * cfg_.period)
+    return false;
+  return !delayed() || cfg_.schedule.due(slot);
+}
+
+bool CoopAgent::estimateDue(int32_t slot) const noexcept {
+  if (cfg_.estimate_period <= 0.0) return false;
+  if (lastEstimateSlot_ >= 0 &&
+      static_cast<double>(slot - lastEstimateSlot_) * cfg_.period < cfg_.estimate_period - 0.5 * cfg_.period)
+    return false;
+  return !delayed() || cfg_.schedule.due(slot);
+}
+
+Status CoopAgent::sendPacket(Link& link, double t) noexcept {
+  const int32_t slot = cyc_.slot;
+  const bool wantPos = positionDue(slot), wantEst = estimateDue(slot);
+  auto fits = [&](bool prop, bool pos, bool est) {
+    return cfg_.max_packet_bytes <= 0 || exchange_->packetBytesFor(prop, pos, est) <= cfg_.max_packet_bytes;
+  };
+  bool prop = true, pos = wantPos, est = wantEst;
+  if (!fits(prop, pos, est)) {
+    const bool lowRate = (wantPos || wantEst) && packetsSent_ % cfg_.low_rate_every == cfg_.low_rate_every - 1;
+    if (lowRate) {  // the estimate first (the team's agreement), then the position if it fits too
+      prop = false;
+      est = wantEst && fits(false, false, true);
+      pos = wantPos && fits(false, true, est);
+      if (!pos && !est) prop = true;  // neither fits alone: the proposal as usual
+    } else {
+      est = wantEst && fits(true, false, true);
+      pos = wantPos && fits(true, true, est);
+    }
+  }
+  CompactPacket& pk = packet_;
+  pk.slot = slot;
+  pk.has_proposal = prop;
+  pk.xdot = cyc_.xstar;
+  pk.mu = cyc_.mu;
+  pk.scale = cyc_.own_scale;
+  pk.H = cyc_.H;
+  pk.has_position = pos;
+  pk.position = ctrl_->data().state.wTv.translation();
+  pk.has_estimate = est;
+  pk.estimate_position = cyc_.own_object_pose.translation();  // own, not corrected (see sendEstimate)
+  pk.estimate_rotation = logSO3(cyc_.own_object_pose.linear());
+  Status s = exchange_->packPacket(pk);
+  if (!ok(s)) return s;
+  s = link.send(exchange_->packetChannel().c_str(), exchange_->packetBytes(), exchange_->packetSize(), t);
+  if (!ok(s)) return s;
+  ++packetsSent_;
+  if (prop) {
+    keepOwnProposal(slot);
+    keepOwnScale();
+  }
+  if (pos) lastPositionSlot_ = slot;
+  if (est) lastEstimateSlot_ = slot;
+  return Status::Ok;
 }
 
 int CoopAgent::receive(Link& link, double t) noexcept {
@@ -518,6 +578,7 @@ Status CoopAgent::sendScale(Link& link, double t) noexcept {
   if (delayed()) {
     // A due cycle sends its proposal and its scale; only what was sent is combined (by everybody).
     if (!cfg_.schedule.due(cyc_.slot)) return Status::Ok;
+    if (cfg_.compact) return sendPacket(link, t);
     Status s = link.send(exchange_->twistChannel().c_str(), exchange_->proposalBytes(),
                          exchange_->proposalSize(), t);
     if (!ok(s)) return s;

@@ -12,6 +12,8 @@
 #include <uvms_msgs/coop_twist_mu_t.hpp>
 #include <uvms_msgs/coop_twist_t.hpp>
 
+#include "uvms/coop/compact.hpp"
+#include "uvms/coop/compact_auth.hpp"
 #include "uvms/model/lie.hpp"
 
 namespace uvms::coop {
@@ -87,6 +89,10 @@ const char* verdictName(Verdict v) noexcept {
       return "invalid_value";
     case Verdict::OutOfBounds:
       return "out_of_bounds";
+    case Verdict::BadTag:
+      return "bad_tag";
+    case Verdict::Replayed:
+      return "replayed";
   }
   return "?";
 }
@@ -260,6 +266,110 @@ Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
   scaleChannel_ = base + "SCALE";
   positionChannel_ = base + "POS";
   estimateChannel_ = base + "EST";
+  packetChannel_ = base + "PKT";
+  if (cfg.compact) {
+    layout_ = std::make_unique<CompactLayout>(cfg.layout ? *cfg.layout : CompactLayout{});
+    validateLayout(*layout_, "coop exchange: compact");
+    for (int id : sorted)
+      if (id > 255) throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " + std::to_string(id) + ")");
+    if (cfg.self_id > 255)
+      throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " + std::to_string(cfg.self_id) + ")");
+    CompactReplay replay;
+    replay.max_lead_slots = std::min<int32_t>(cfg.max_lead_slots, 16384);
+    replay.max_age_slots = std::min<int32_t>(cfg.max_age_slots, 16384);
+    auth_ = std::make_unique<CompactAuth>(cfg.keys, cfg.self_id, layout_->tag_bytes, replay);
+    authChannel_ = auth_->addChannel(packetChannel_);
+    rxPacket_ = std::make_unique<CompactPacket>();
+    txPacket_.assign(static_cast<std::size_t>(kCompactMaxBytes), 0);
+  }
+}
+
+Exchange::~Exchange() = default;
+
+Status Exchange::packPacket(CompactPacket& pkt) noexcept {
+  if (!auth_) return Status::InvalidArgument;
+  pkt.agent_id = cfg_.self_id;
+  pkt.seq = txCount_;
+  const int n = encodeCompact(*layout_, cfg_.policy, pkt, txPacket_.data(), static_cast<int>(txPacket_.size()));
+  txPacketSize_ = 0;
+  if (n < 0) {
+    const bool finite = pkt.xdot.allFinite() && std::isfinite(pkt.mu) && std::isfinite(pkt.scale) &&
+                        pkt.H.allFinite() && pkt.position.allFinite() && pkt.estimate_position.allFinite() &&
+                        pkt.estimate_rotation.allFinite();
+    return finite ? Status::InvalidArgument : Status::NonFiniteInput;
+  }
+  if (!auth_->sign(authChannel_, pkt.slot, txPacket_.data(), n)) return Status::InvalidArgument;
+  ++txCount_;
+  txPacketSize_ = n;
+  return Status::Ok;
+}
+
+int Exchange::packetBytesFor(bool proposal, bool position, bool estimate) const noexcept {
+  if (layout_) return compactSize(*layout_, cfg_.policy, proposal, position, estimate);
+  return (proposal ? encodedSize(cfg_.policy) + scaleEncodedSize() : 0) + (position ? positionEncodedSize() : 0) +
+         (estimate ? estimateEncodedSize() : 0);
+}
+
+// One compact packet: decoded, authenticated and replay-checked by CompactAuth (nothing unauthenticated
+// gets further), then every block through the same checks as the LCM messages. The packet is accepted
+// only if all its blocks are; its slot is the sequence number of each.
+Verdict Exchange::receivePacket(const uint8_t* data, int size) noexcept {
+  CompactPacket& pk = *rxPacket_;
+  switch (auth_->receive(authChannel_, *layout_, cfg_.policy, data, size, expected_, pk)) {
+    case CompactStatus::Ok:
+      break;
+    case CompactStatus::Truncated:
+      return Verdict::Truncated;
+    case CompactStatus::Malformed:
+    case CompactStatus::WrongVersion:
+    case CompactStatus::WrongPolicy:
+      return Verdict::Malformed;
+    case CompactStatus::BadSlot:
+      return Verdict::InvalidValue;
+    case CompactStatus::OwnEcho:
+      return Verdict::OwnEcho;
+    case CompactStatus::UnknownSender:
+    case CompactStatus::BadTag:
+      return Verdict::BadTag;
+    case CompactStatus::Replayed:
+    case CompactStatus::Stale:
+      return Verdict::Replayed;
+    case CompactStatus::TooEarly:
+      return Verdict::OutOfBounds;
+  }
+  const int id = pk.agent_id;
+  if (id == cfg_.self_id) return Verdict::OwnEcho;
+  const int k = partnerIndex(id);
+  if (k < 0) return Verdict::ForeignAgent;
+  Slot& s = slots_[static_cast<std::size_t>(k)];
+  const int32_t seq = pk.slot;
+  if (pk.has_proposal) {
+    Proposal p;
+    p.xdot = pk.xdot;
+    p.mu = cfg_.policy == PolicyKind::Mean ? 1.0 : pk.mu;
+    if (cfg_.policy == PolicyKind::Projected) p.H = pk.H;
+    Verdict v = storeProposal(s, id, seq, p);
+    if (v != Verdict::Accepted) return v;
+    v = storeScale(s, seq, pk.scale);
+    if (v != Verdict::Accepted) return v;
+  }
+  const double t = static_cast<double>(seq) * cfg_.period;
+  if (pk.has_position) {
+    PartnerPosition pp;
+    pp.t = t;
+    pp.position = pk.position;
+    const Verdict v = storePosition(s, id, seq, pp);
+    if (v != Verdict::Accepted) return v;
+  }
+  if (pk.has_estimate) {
+    PartnerEstimate e;
+    e.t = t;
+    e.position = pk.estimate_position;
+    e.rotation = pk.estimate_rotation;
+    const Verdict v = storeEstimate(s, id, seq, e);
+    if (v != Verdict::Accepted) return v;
+  }
+  return Verdict::Accepted;
 }
 
 int Exchange::partnerIndex(int id) const noexcept {
@@ -302,6 +412,12 @@ Verdict Exchange::count(Verdict v) noexcept {
       break;
     case Verdict::OutOfBounds:
       ++counters_.out_of_bounds;
+      break;
+    case Verdict::BadTag:
+      ++counters_.bad_tag;
+      break;
+    case Verdict::Replayed:
+      ++counters_.replayed;
       break;
   }
   return v;
@@ -362,6 +478,11 @@ Status Exchange::packEstimate(int32_t seq, double t, const Isometry& wTo) noexce
 
 Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) noexcept {
   if (channel == nullptr || data == nullptr || size < 0) return count(Verdict::Malformed);
+  // Compact: only signed packets; the LCM messages are not taken (they would bypass the tag).
+  if (auth_) {
+    if (std::strcmp(channel, packetChannel_.c_str()) != 0) return count(Verdict::UnknownChannel);
+    return count(receivePacket(data, size));
+  }
   const bool isTwist = std::strcmp(channel, twistChannel_.c_str()) == 0;
   const bool isScale = !isTwist && std::strcmp(channel, scaleChannel_.c_str()) == 0;
   const bool isPosition = !isTwist && !isScale && std::strcmp(channel, positionChannel_.c_str()) == 0;
@@ -464,70 +585,82 @@ Verdict Exchange::receive(const char* channel, const uint8_t* data, int size) no
   if (id == cfg_.self_id) return count(Verdict::OwnEcho);
   const int k = partnerIndex(id);
   if (k < 0) return count(Verdict::ForeignAgent);
-  // Checked after the form of each payload (finite, valid), before anything is stored.
-  const bool tooFarAhead = expected_ >= 0 && int64_t(seq) > int64_t(expected_) + int64_t(cfg_.max_lead_slots);
   Slot& s = slots_[static_cast<std::size_t>(k)];
-  if (isEstimate) {
-    if (!std::isfinite(est.t) || !est.position.allFinite() || !est.rotation.allFinite())
-      return count(Verdict::NonFinite);
-    if (seq < 0 || est.position.norm() > kMaxPositionNorm || est.rotation.norm() > kMaxRotationNorm)
-      return count(Verdict::InvalidValue);
-    if (tooFarAhead) return count(Verdict::OutOfBounds);
-    if (s.numEstimates > 0 && seq == s.estimate.seq) return count(Verdict::Duplicate);
-    if (s.numEstimates > 0 && seq < s.estimate.seq) return count(Verdict::OutOfOrder);
-    est.agent_id = id;
-    est.seq = seq;
-    s.estimate = est;
-    ++s.numEstimates;
-    ++counters_.estimates_accepted;
-    return count(Verdict::Accepted);
-  }
-  if (isPosition) {
-    if (!std::isfinite(pos.t) || !pos.position.allFinite()) return count(Verdict::NonFinite);
-    if (seq < 0 || pos.position.norm() > kMaxPositionNorm) return count(Verdict::InvalidValue);
-    if (tooFarAhead) return count(Verdict::OutOfBounds);
-    const int32_t newest =
-        s.numPositions > 0 ? s.positionSeq[static_cast<std::size_t>((s.numPositions - 1) % kExchangeHistory)]
-                           : -1;
-    if (s.numPositions > 0 && seq == newest) return count(Verdict::Duplicate);
-    if (s.numPositions > 0 && seq < newest) return count(Verdict::OutOfOrder);
-    pos.agent_id = id;
-    pos.seq = seq;
-    const auto r = static_cast<std::size_t>(s.numPositions % kExchangeHistory);
-    s.positions[r] = pos;
-    s.positionSeq[r] = seq;
-    ++s.numPositions;
-    ++counters_.positions_accepted;
-    return count(Verdict::Accepted);
-  }
-  if (isScale) {
-    if (!std::isfinite(scale)) return count(Verdict::NonFinite);
-    if (seq < 0 || !(scale >= 0.0 && scale <= 1.0)) return count(Verdict::InvalidValue);
-    if (tooFarAhead) return count(Verdict::OutOfBounds);
-    if (s.numScales > 0 && seq == s.newestScaleSeq()) return count(Verdict::Duplicate);
-    if (s.numScales > 0 && seq < s.newestScaleSeq()) return count(Verdict::OutOfOrder);
-    const auto r = static_cast<std::size_t>(s.numScales % kExchangeHistory);
-    s.scaleSeq[r] = seq;
-    s.scale[r] = scale;
-    ++s.numScales;
-    return count(Verdict::Accepted);
-  }
-  if (!p.xdot.allFinite() || !std::isfinite(p.mu)) return count(Verdict::NonFinite);
-  if (seq < 0 || !(p.mu > 0.0)) return count(Verdict::InvalidValue);
-  if (cfg_.policy == PolicyKind::Projected && !validH(p.H)) return count(Verdict::InvalidValue);
-  if (tooFarAhead || p.xdot.head<3>().norm() > cfg_.max_linear_speed ||
+  if (isEstimate) return count(storeEstimate(s, id, seq, est));
+  if (isPosition) return count(storePosition(s, id, seq, pos));
+  if (isScale) return count(storeScale(s, seq, scale));
+  return count(storeProposal(s, id, seq, p));
+}
+
+// The checks after the form of each payload (finite, valid, within the bounds), before anything is
+// stored; then the sequence checks and the store.
+bool Exchange::tooFarAhead(int32_t seq) const noexcept {
+  return expected_ >= 0 && int64_t(seq) > int64_t(expected_) + int64_t(cfg_.max_lead_slots);
+}
+
+Verdict Exchange::storeEstimate(Slot& s, int id, int32_t seq, PartnerEstimate est) noexcept {
+  if (!std::isfinite(est.t) || !est.position.allFinite() || !est.rotation.allFinite()) return Verdict::NonFinite;
+  if (seq < 0 || est.position.norm() > kMaxPositionNorm || est.rotation.norm() > kMaxRotationNorm)
+    return Verdict::InvalidValue;
+  if (tooFarAhead(seq)) return Verdict::OutOfBounds;
+  if (s.numEstimates > 0 && seq == s.estimate.seq) return Verdict::Duplicate;
+  if (s.numEstimates > 0 && seq < s.estimate.seq) return Verdict::OutOfOrder;
+  est.agent_id = id;
+  est.seq = seq;
+  s.estimate = est;
+  ++s.numEstimates;
+  ++counters_.estimates_accepted;
+  return Verdict::Accepted;
+}
+
+Verdict Exchange::storePosition(Slot& s, int id, int32_t seq, PartnerPosition pos) noexcept {
+  if (!std::isfinite(pos.t) || !pos.position.allFinite()) return Verdict::NonFinite;
+  if (seq < 0 || pos.position.norm() > kMaxPositionNorm) return Verdict::InvalidValue;
+  if (tooFarAhead(seq)) return Verdict::OutOfBounds;
+  const int32_t newest =
+      s.numPositions > 0 ? s.positionSeq[static_cast<std::size_t>((s.numPositions - 1) % kExchangeHistory)] : -1;
+  if (s.numPositions > 0 && seq == newest) return Verdict::Duplicate;
+  if (s.numPositions > 0 && seq < newest) return Verdict::OutOfOrder;
+  pos.agent_id = id;
+  pos.seq = seq;
+  const auto r = static_cast<std::size_t>(s.numPositions % kExchangeHistory);
+  s.positions[r] = pos;
+  s.positionSeq[r] = seq;
+  ++s.numPositions;
+  ++counters_.positions_accepted;
+  return Verdict::Accepted;
+}
+
+Verdict Exchange::storeScale(Slot& s, int32_t seq, double scale) noexcept {
+  if (!std::isfinite(scale)) return Verdict::NonFinite;
+  if (seq < 0 || !(scale >= 0.0 && scale <= 1.0)) return Verdict::InvalidValue;
+  if (tooFarAhead(seq)) return Verdict::OutOfBounds;
+  if (s.numScales > 0 && seq == s.newestScaleSeq()) return Verdict::Duplicate;
+  if (s.numScales > 0 && seq < s.newestScaleSeq()) return Verdict::OutOfOrder;
+  const auto r = static_cast<std::size_t>(s.numScales % kExchangeHistory);
+  s.scaleSeq[r] = seq;
+  s.scale[r] = scale;
+  ++s.numScales;
+  return Verdict::Accepted;
+}
+
+Verdict Exchange::storeProposal(Slot& s, int id, int32_t seq, Proposal p) noexcept {
+  if (!p.xdot.allFinite() || !std::isfinite(p.mu)) return Verdict::NonFinite;
+  if (seq < 0 || !(p.mu > 0.0)) return Verdict::InvalidValue;
+  if (cfg_.policy == PolicyKind::Projected && !validH(p.H)) return Verdict::InvalidValue;
+  if (tooFarAhead(seq) || p.xdot.head<3>().norm() > cfg_.max_linear_speed ||
       p.xdot.tail<3>().norm() > cfg_.max_angular_speed ||
       (cfg_.policy != PolicyKind::Mean && !(p.mu >= cfg_.mu_min && p.mu <= cfg_.mu_max)))
-    return count(Verdict::OutOfBounds);
-  if (s.numProposals > 0 && seq == s.newest().seq) return count(Verdict::Duplicate);
-  if (s.numProposals > 0 && seq < s.newest().seq) return count(Verdict::OutOfOrder);
+    return Verdict::OutOfBounds;
+  if (s.numProposals > 0 && seq == s.newest().seq) return Verdict::Duplicate;
+  if (s.numProposals > 0 && seq < s.newest().seq) return Verdict::OutOfOrder;
   p.agent_id = id;
   p.seq = seq;
   const auto r = static_cast<std::size_t>(s.numProposals % kExchangeHistory);
   s.proposals[r] = p;
   s.proposalSeq[r] = seq;
   ++s.numProposals;
-  return count(Verdict::Accepted);
+  return Verdict::Accepted;
 }
 
 int Exchange::pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,

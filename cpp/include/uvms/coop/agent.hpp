@@ -43,11 +43,13 @@
 // status and a zero command.
 #pragma once
 #include <array>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "uvms/control/controller.hpp"
+#include "uvms/coop/compact.hpp"
 #include "uvms/coop/link.hpp"
 #include "uvms/coop/link_model.hpp"
 #include "uvms/coop/messages.hpp"
@@ -128,6 +130,16 @@ struct AgentConfig {
   bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
   ExchangeSchedule schedule;      // the cycles in which this agent transmits (default: every cycle)
   bool predict_partners = false;  // carry the combined proposals forward to the current slot
+  // Compact packets (messages.hpp ExchangeConfig::compact): over a link that takes one transmission per
+  // slot the delayed exchange sends one signed packet per due cycle: the proposal and scale, and the
+  // position and estimate when due and when they fit into max_packet_bytes (0: no limit). When they do
+  // not fit, every low_rate_every-th packet carries them instead of the proposal (the partners then
+  // hold this agent's previous proposal for one interval).
+  bool compact = false;
+  std::shared_ptr<const CompactLayout> compact_layout;  // null: compact.hpp's defaults
+  std::map<std::uint32_t, crypto::KeyBytes> keys;       // every agent's key (own included)
+  int max_packet_bytes = 0;
+  int low_rate_every = 4;
   // ---- shared object estimate ----
   double estimate_period = 0.0;          // s between two estimate messages of this agent; 0: not shared
   double estimate_time_constant = 2.0;   // s: first-order convergence of the correction
@@ -203,6 +215,7 @@ class CoopAgent {
   // Sends this agent's object estimate when estimate_period has elapsed (and, delayed, in a due cycle);
   // no-op when the estimate is not shared.
   Status sendEstimate(Link& link, double t) noexcept;
+  int packetsSent() const noexcept { return static_cast<int>(packetsSent_); }
   int receive(Link& link, double t) noexcept;
   Status coordinate() noexcept;
   Status sendScale(Link& link, double t) noexcept;
@@ -221,6 +234,9 @@ class CoopAgent {
   void keepOwnProposal(int32_t slot) noexcept;  // into the ring of sent proposals
   void keepOwnScale() noexcept;                 // this cycle's scale into the ring of sent scales
   void applyGoal() noexcept;                    // the controller's goal from goal_ and the correction
+  bool positionDue(int32_t slot) const noexcept;
+  bool estimateDue(int32_t slot) const noexcept;
+  Status sendPacket(Link& link, double t) noexcept;  // delayed + compact: the packet of a due cycle
   // The object task's reference and the own estimate of slot `slot` (false: older than the history).
   int historyIndex(int32_t slot) const noexcept;
   void predictProposals(int n) noexcept;
@@ -251,6 +267,8 @@ class CoopAgent {
   std::vector<Isometry> ownPoseHist_;
   std::vector<int32_t> histSlot_;
   int32_t lastEstimateSlot_ = -1;
+  int64_t packetsSent_ = 0;
+  CompactPacket packet_;  // the packet being sent (compact)
   std::array<Proposal, kMaxAgents> gathered_{};
   std::array<Vector3, kMaxAgents> partnerPos_{};
   std::array<bool, kMaxAgents> partnerMissing_{};

@@ -22,13 +22,21 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "uvms/core/status.hpp"
 #include "uvms/core/types.hpp"
+#include "uvms/crypto/hmac.hpp"
 
 namespace uvms::coop {
+
+struct CompactLayout;
+struct CompactReplay;
+struct CompactPacket;
+class CompactAuth;
 
 // Maximum number of agents carrying one object (self included).
 inline constexpr int kMaxAgents = 8;
@@ -115,13 +123,15 @@ enum class Verdict {
                    // |position| > kMaxPositionNorm, |rotation vector| > pi
   OutOfBounds,     // plausible in form, but beyond the configured bounds (ExchangeConfig): |xdot| or mu
                    // too large, or a slot number too far ahead of the receiver's slot
+  BadTag,          // compact packet: no key for the sender, or a tag that does not verify
+  Replayed         // compact packet: slot not newer than the sender's last one, or outside the window
 };
 const char* verdictName(Verdict v) noexcept;
 
 struct ExchangeCounters {
   uint64_t accepted = 0, own_echo = 0;
   uint64_t unknown_channel = 0, truncated = 0, malformed = 0, foreign_agent = 0, duplicate = 0,
-           out_of_order = 0, non_finite = 0, invalid_value = 0, out_of_bounds = 0;
+           out_of_order = 0, non_finite = 0, invalid_value = 0, out_of_bounds = 0, bad_tag = 0, replayed = 0;
   uint64_t held = 0;     // gather(): partner payload of the requested slot missing, another one held
   uint64_t missing = 0;  // gather(): partner never heard from, left out of the combination
   uint64_t scale_held = 0, scale_missing = 0;
@@ -129,7 +139,7 @@ struct ExchangeCounters {
   uint64_t estimates_accepted = 0;  // coop_estimate_t messages accepted (also counted in accepted)
   uint64_t rejected() const noexcept {
     return unknown_channel + truncated + malformed + foreign_agent + duplicate + out_of_order + non_finite +
-           invalid_value + out_of_bounds;
+           invalid_value + out_of_bounds + bad_tag + replayed;
   }
 };
 
@@ -148,6 +158,15 @@ struct ExchangeConfig {
   // rejected: with the shared clock a partner is never that far ahead, and accepting it would make every
   // later real message "out of order".
   int32_t max_lead_slots = 1 << 20;
+  // Compact packets (compact.hpp) instead of the LCM messages: one signed packet per transmission on
+  // COOP_<object>_PKT carrying the proposal, the scale and, when due, the position and the estimate (the
+  // delayed exchange over a slow link, agent.hpp). Needs every agent's key (own included; agent ids
+  // 0 .. 255); packets are authenticated (CompactAuth, truncated tag) and replay-checked on receipt.
+  bool compact = false;
+  std::shared_ptr<const CompactLayout> layout;  // null: the defaults of compact.hpp
+  int32_t max_age_slots = 256;                  // replay window behind the receiver's slot
+  std::map<std::uint32_t, crypto::KeyBytes> keys;
+  double period = 0.01;  // s per slot (the time of a position or estimate that came in a packet)
 };
 
 class Exchange {
@@ -155,6 +174,9 @@ class Exchange {
   // Throws std::invalid_argument on an empty/invalid object name, ids out of range, self in the
   // partner set, duplicates, no partner, or more than kMaxAgents agents.
   explicit Exchange(const ExchangeConfig& cfg);
+  ~Exchange();
+  Exchange(const Exchange&) = delete;
+  Exchange& operator=(const Exchange&) = delete;
 
   const ExchangeConfig& config() const noexcept { return cfg_; }
   int numAgents() const noexcept { return static_cast<int>(cfg_.partners.size()) + 1; }
@@ -162,6 +184,7 @@ class Exchange {
   const std::string& scaleChannel() const noexcept { return scaleChannel_; }
   const std::string& positionChannel() const noexcept { return positionChannel_; }
   const std::string& estimateChannel() const noexcept { return estimateChannel_; }
+  const std::string& packetChannel() const noexcept { return packetChannel_; }
   // Regular expression matching every cooperation channel (for transport subscriptions): "COOP_.*".
   static const char* channelPattern() noexcept { return "COOP_.*"; }
 
@@ -170,6 +193,13 @@ class Exchange {
   Status packScale(int32_t seq, double scale) noexcept;
   Status packPosition(int32_t seq, double t, const Vector3& position) noexcept;
   Status packEstimate(int32_t seq, double t, const Isometry& wTo) noexcept;
+  // Compact: encode and sign one packet (agent_id and seq are set here). InvalidArgument when not
+  // compact or the packet cannot be encoded; NonFiniteInput for NaN/Inf.
+  Status packPacket(CompactPacket& pkt) noexcept;
+  const uint8_t* packetBytes() const noexcept { return txPacket_.data(); }
+  int packetSize() const noexcept { return txPacketSize_; }
+  // Bytes of a packet with the given blocks (compact), of the LCM messages otherwise.
+  int packetBytesFor(bool proposal, bool position, bool estimate) const noexcept;
   const uint8_t* proposalBytes() const noexcept { return txProposal_.data(); }
   int proposalSize() const noexcept { return txProposalSize_; }
   const uint8_t* scaleBytes() const noexcept { return txScale_.data(); }
@@ -242,12 +272,26 @@ class Exchange {
       return scaleSeq[static_cast<std::size_t>((numScales - 1) % kExchangeHistory)];
     }
   };
+  // Validate one decoded payload of partner slot s and store it (nothing is stored unless Accepted).
+  bool tooFarAhead(int32_t seq) const noexcept;
+  Verdict storeProposal(Slot& s, int id, int32_t seq, Proposal p) noexcept;
+  Verdict storeScale(Slot& s, int32_t seq, double scale) noexcept;
+  Verdict storePosition(Slot& s, int id, int32_t seq, PartnerPosition pos) noexcept;
+  Verdict storeEstimate(Slot& s, int id, int32_t seq, PartnerEstimate est) noexcept;
+  Verdict receivePacket(const uint8_t* data, int size) noexcept;
   // Ring position of the entry of slot seq (exact), else of the newest older one, else of the oldest
   // kept one; *exact says which. -1: nothing kept.
   static int pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,
                   bool* exact) noexcept;
   ExchangeConfig cfg_;
-  std::string twistChannel_, scaleChannel_, positionChannel_, estimateChannel_;
+  std::string twistChannel_, scaleChannel_, positionChannel_, estimateChannel_, packetChannel_;
+  std::unique_ptr<CompactLayout> layout_;
+  std::unique_ptr<CompactAuth> auth_;
+  std::unique_ptr<CompactPacket> rxPacket_;
+  int authChannel_ = -1;
+  uint8_t txCount_ = 0;
+  std::vector<uint8_t> txPacket_;
+  int txPacketSize_ = 0;
   std::array<Slot, kMaxAgents> slots_{};
   int numPartners_ = 0;
   std::array<uint8_t, kMaxMessageBytes> txProposal_{}, txScale_{}, txPosition_{}, txEstimate_{};
