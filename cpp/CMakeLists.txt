@@ -31,12 +31,13 @@ uvms_component(icat uvms_core)
 uvms_component(model uvms_core uvms_kdl urdfdom::urdfdom_model)
 uvms_component(tasks uvms_icat uvms_model)
 uvms_component(control uvms_tasks)
-uvms_component(coop uvms_control uvms_msgs)
+uvms_component(crypto OpenSSL::Crypto)
+uvms_component(coop uvms_control uvms_msgs uvms_crypto)
 uvms_component(sim uvms_coop uvms_control uvms_msgs)
 uvms_component(can uvms_core Threads::Threads)
 uvms_component(canopen uvms_can)
 uvms_component(vehicle uvms_core)
-uvms_component(daemon uvms_coop uvms_sim uvms_canopen uvms_vehicle uvms_msgs OpenSSL::Crypto Threads::Threads)
+uvms_component(daemon uvms_coop uvms_sim uvms_canopen uvms_vehicle uvms_msgs uvms_crypto Threads::Threads)
 
 # The allocation monitor interposes malloc (see its header): an object library that executables (tests,
 # benchmarks, uvmsd) link in full; deliberately not part of `uvms`, so no library carries it.

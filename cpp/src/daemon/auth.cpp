@@ -1,10 +1,6 @@
 #include "uvms/daemon/auth.hpp"
 
 #include <fcntl.h>
-#include <openssl/core_names.h>
-#include <openssl/crypto.h>
-#include <openssl/evp.h>
-#include <openssl/hmac.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -29,13 +25,6 @@ std::uint64_t getBe(const std::uint8_t* p, int n) noexcept {
   return v;
 }
 
-int hexDigit(char c) noexcept {
-  if (c >= '0' && c <= '9') return c - '0';
-  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-  return -1;
-}
-
 // The fields of the MAC input that precede the message itself (algorithm in auth.hpp).
 std::size_t macHeader(const std::string& channel, std::uint32_t sender, std::uint64_t seq,
                       const std::uint8_t* payload, std::uint8_t* h, std::size_t cap) noexcept {
@@ -50,72 +39,9 @@ std::size_t macHeader(const std::string& channel, std::uint32_t sender, std::uin
   return n;
 }
 
-EVP_MAC* hmacAlgorithm() {
-  static EVP_MAC* mac = EVP_MAC_fetch(nullptr, "HMAC", nullptr);  // fetched once, kept for the process
-  if (!mac) throw std::runtime_error("OpenSSL: HMAC not available");
-  return mac;
-}
-
-EVP_MAC_CTX* newHmac(const std::uint8_t* key, std::size_t size) {
-  EVP_MAC_CTX* ctx = EVP_MAC_CTX_new(hmacAlgorithm());
-  char digest[] = "SHA256";
-  OSSL_PARAM params[] = {OSSL_PARAM_construct_utf8_string(OSSL_MAC_PARAM_DIGEST, digest, 0),
-                         OSSL_PARAM_construct_end()};
-  if (!ctx || EVP_MAC_init(ctx, key, size, params) != 1) {
-    EVP_MAC_CTX_free(ctx);
-    throw std::runtime_error("OpenSSL: cannot set up HMAC-SHA256");
-  }
-  return ctx;
-}
-
 constexpr std::size_t kMaxChannel = 256;  // LCM's channel name limit is 63; generous
 
 }  // namespace
-
-std::map<std::uint32_t, KeyBytes> loadKeyFile(const std::string& path) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0)
-    throw std::invalid_argument(path + ": cannot open key file: " + std::strerror(errno));
-  if (st.st_mode & 077) {
-    char mode[8];
-    std::snprintf(mode, sizeof(mode), "%04o", unsigned(st.st_mode & 07777));
-    throw std::invalid_argument(path + ": key file is accessible by group or others (mode " + mode +
-                                "); make it private to the daemon's user: chmod 600 " + path);
-  }
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument(path + ": cannot read key file");
-  std::map<std::uint32_t, KeyBytes> keys;
-  std::string line;
-  for (int no = 1; std::getline(in, line); ++no) {
-    const std::string where = path + ": line " + std::to_string(no) + ": ";
-    const auto hash = line.find('#');
-    if (hash != std::string::npos) line.resize(hash);
-    std::istringstream f(line);
-    std::string id_text, hex, extra;
-    if (!(f >> id_text)) continue;  // blank or comment
-    if (!(f >> hex) || (f >> extra))
-      throw std::invalid_argument(where + "expected '<sender id> <key in hex>'");
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long long id = std::strtoull(id_text.c_str(), &end, 10);
-    if (!end || *end || errno || id > 0xffffffffULL || id_text[0] == '-')
-      throw std::invalid_argument(where + "sender id '" + id_text + "' is not a number in [0, 2^32)");
-    if (hex.size() % 2) throw std::invalid_argument(where + "key: odd number of hex digits");
-    KeyBytes key(hex.size() / 2);
-    for (std::size_t i = 0; i < key.size(); ++i) {
-      const int hi = hexDigit(hex[2 * i]), lo = hexDigit(hex[2 * i + 1]);
-      if (hi < 0 || lo < 0) throw std::invalid_argument(where + "key: not a hex string");
-      key[i] = std::uint8_t(hi * 16 + lo);
-    }
-    if (int(key.size()) < kMinKeyBytes)
-      throw std::invalid_argument(where + "key of sender " + id_text + " is " + std::to_string(key.size()) +
-                                  " bytes, at least " + std::to_string(kMinKeyBytes) + " are required");
-    if (!keys.emplace(std::uint32_t(id), std::move(key)).second)
-      throw std::invalid_argument(where + "sender id " + id_text + " given twice");
-  }
-  if (keys.empty()) throw std::invalid_argument(path + ": key file holds no keys");
-  return keys;
-}
 
 std::string bootCounterFile(const std::string& state_dir, std::uint32_t sender) {
   return state_dir + "/uvms-boot-" + std::to_string(sender);
@@ -148,16 +74,6 @@ std::uint32_t nextBootCounter(const std::string& state_file) {
   return std::uint32_t(boot);
 }
 
-void hmacSha256(const std::uint8_t* key, std::size_t key_size, const void* data, std::size_t size,
-                std::uint8_t* out) {
-  EVP_MAC_CTX* ctx = newHmac(key, key_size);
-  std::size_t n = 0;
-  const bool ok = EVP_MAC_update(ctx, static_cast<const unsigned char*>(data), size) == 1 &&
-                  EVP_MAC_final(ctx, out, &n, 32) == 1 && n == 32;
-  EVP_MAC_CTX_free(ctx);
-  if (!ok) throw std::runtime_error("OpenSSL: HMAC-SHA256 failed");
-}
-
 void computeTag(const KeyBytes& key, const std::string& channel, std::uint32_t sender, std::uint64_t seq,
                 const void* payload, std::size_t size, int tag_bytes, std::uint8_t* out) {
   if (size < std::size_t(kFingerprintBytes) || channel.size() > kMaxChannel)
@@ -186,8 +102,7 @@ const char* toString(AuthResult r) noexcept {
 }
 
 struct MessageAuth::Key {
-  EVP_MAC_CTX* ctx = nullptr;
-  ~Key() { EVP_MAC_CTX_free(ctx); }
+  crypto::HmacKey hmac;
 };
 
 MessageAuth::MessageAuth(const std::map<std::uint32_t, KeyBytes>& keys, std::uint32_t own_id,
@@ -199,9 +114,7 @@ MessageAuth::MessageAuth(const std::map<std::uint32_t, KeyBytes>& keys, std::uin
   if (!keys.count(own_id))
     throw std::invalid_argument("key file has no key for our own sender id " + std::to_string(own_id));
   for (const auto& [id, key] : keys) {  // std::map: sorted by id
-    auto k = std::make_unique<Key>();
-    k->ctx = newHmac(key.data(), key.size());
-    keys_.emplace_back(id, std::move(k));
+    keys_.emplace_back(id, std::make_unique<Key>(Key{crypto::HmacKey(key)}));
   }
 }
 
@@ -218,14 +131,11 @@ void MessageAuth::tag(Key& k, const std::string& channel, std::uint32_t sender, 
   std::uint8_t h[2 + kMaxChannel + kFingerprintBytes + 12];
   const std::size_t n =
       macHeader(channel, sender, seq, static_cast<const std::uint8_t*>(payload), h, sizeof(h));
-  std::uint8_t mac[32];
-  std::size_t len = 0;
-  // EVP_MAC_init without a key restarts the HMAC with the key it was set up with (its padded key
-  // states are kept): no key schedule per message.
-  if (n == 0 || EVP_MAC_init(k.ctx, nullptr, 0, nullptr) != 1 || EVP_MAC_update(k.ctx, h, n) != 1 ||
-      EVP_MAC_update(k.ctx, static_cast<const unsigned char*>(payload), size) != 1 ||
-      EVP_MAC_final(k.ctx, mac, &len, sizeof(mac)) != 1 || len != sizeof(mac))
-    throw std::runtime_error("OpenSSL: HMAC-SHA256 failed");
+  if (n == 0) throw std::invalid_argument("authentication: channel name too long: " + channel);
+  // The key's padded states are kept (crypto::HmacKey): no key schedule per message.
+  const crypto::Bytes parts[] = {{h, n}, {payload, size}};
+  std::uint8_t mac[crypto::kSha256Bytes];
+  k.hmac.mac(parts, 2, mac);
   std::memcpy(out, mac, std::size_t(tag_bytes_));
 }
 
@@ -262,7 +172,7 @@ AuthResult MessageAuth::verify(const std::string& channel, const void* data, std
   if (!k) return AuthResult::BadTag;
   std::uint8_t expect[kMaxTagBytes];
   tag(*k, channel, sender, seq, p, size - trailer, expect);
-  if (CRYPTO_memcmp(expect, t + 12, std::size_t(tag_bytes_)) != 0) return AuthResult::BadTag;
+  if (!crypto::equalConstantTime(expect, t + 12, std::size_t(tag_bytes_))) return AuthResult::BadTag;
   v.payload_size = size - trailer;
   v.sender = sender;
   v.seq = seq;

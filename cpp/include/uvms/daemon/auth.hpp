@@ -1,6 +1,7 @@
 // Message authentication of the LCM channels that steer, stop or inform a vehicle's control (README
 // "Security model"): truncated HMAC-SHA256 (OpenSSL libcrypto) with pre-shared keys, one key per
-// sender id, and replay protection by a monotonic sequence number per sender.
+// sender id, and replay protection by a monotonic sequence number per sender. The HMAC and the key file
+// are those of uvms/crypto/hmac.hpp (shared with the compact exchange of uvms/coop/compact_auth.hpp).
 //
 // Wire format: the LCM-encoded message unchanged (lcm-spy, logs and the generated decoders, which stop
 // at the end of the message, still read it), followed by a fixed trailer
@@ -27,24 +28,25 @@
 #include <utility>
 #include <vector>
 
+#include "uvms/crypto/hmac.hpp"
+
 namespace uvms::daemon {
 
 constexpr std::uint32_t kNavigationIdBase = 0x10000;  // + agent id
 constexpr std::uint32_t kSupervisorId = 0x20000;
 constexpr std::uint32_t kClockId = 0x30000;
-constexpr int kMinKeyBytes = 32;  // HMAC-SHA256: a key shorter than the hash weakens it
+using crypto::kMinKeyBytes;
 constexpr int kMinTagBytes = 8, kMaxTagBytes = 32, kDefaultTagBytes = 16;
 constexpr int kFingerprintBytes = 8;
 constexpr std::size_t trailerBytes(int tag_bytes) noexcept {
   return 4 + 8 + std::size_t(tag_bytes) + 1;
 }
 
-using KeyBytes = std::vector<std::uint8_t>;
-
-// The key file: one line per sender, "<sender id> <key in hex>", '#' starts a comment. Throws
-// std::invalid_argument "FILE: problem" if the file cannot be read, is accessible by group or others
-// (its mode is named), or a line is malformed, repeats an id or holds a key shorter than kMinKeyBytes.
-std::map<std::uint32_t, KeyBytes> loadKeyFile(const std::string& path);
+// The key file (crypto::loadKeyFile) and the plain HMAC-SHA256 (crypto::hmacSha256, RFC 4231
+// known-answer test), under their historical names.
+using crypto::hmacSha256;
+using crypto::KeyBytes;
+using crypto::loadKeyFile;
 
 // The sender's boot counter in `state_file`: reads it (0 if the file does not exist), writes it + 1
 // (temporary file, fsync, rename) and returns the new value. Throws std::runtime_error naming the file.
@@ -58,9 +60,6 @@ std::string replayWindowFile(const std::string& state_dir, std::uint32_t receive
 // known-answer and cross-language tests; the MessageAuth members below use cached key contexts.
 void computeTag(const KeyBytes& key, const std::string& channel, std::uint32_t sender, std::uint64_t seq,
                 const void* payload, std::size_t size, int tag_bytes, std::uint8_t* out);
-// Plain HMAC-SHA256 (32 bytes into out), for the RFC 4231 known-answer test.
-void hmacSha256(const std::uint8_t* key, std::size_t key_size, const void* data, std::size_t size,
-                std::uint8_t* out);
 
 enum class AuthResult : std::int8_t {
   Ok,
