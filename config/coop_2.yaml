@@ -37,6 +37,10 @@ predict_partners: false
 # A partner silent for this many of its message intervals (+ the link's delay) fades the agents out
 # into the object hold; never less than exchange_timeout.
 exchange_timeout_intervals: 4.0
+# Delayed exchange: on information older than this (the link's agreement delay + message interval) the
+# team's common velocity is scaled by delay_tolerance_s / that age, so the delayed loop stays damped
+# (config/README.md).
+delay_tolerance_s: 1.0
 # The object is rigid and the grasps are stiff (the paper's closed chain): after every step the
 # vehicles are placed so that every arm holds the one object, as in the hardware-in-the-loop fleet.
 # false: each agent integrates its own kinematics and the grasp frames drift apart (a few mm).

@@ -73,6 +73,8 @@ void checkTiming(const AgentConfig& c, const std::string& where) {
   if (c.delayed_exchange && c.agreement_delay < 1)
     throw std::invalid_argument(where + "the delayed exchange needs agreement_delay >= 1 (a message sent after "
                                         "coordinate() reaches the partners in a later cycle)");
+  if (!(std::isfinite(c.stale_gain) && c.stale_gain > 0.0 && c.stale_gain <= 1.0))
+    throw std::invalid_argument(where + "stale_gain must be in (0, 1]");
   if (!(std::isfinite(c.estimate_period) && c.estimate_period >= 0.0))
     throw std::invalid_argument(where + "estimate_period must be finite and >= 0");
   if (c.estimate_period > 0.0 && !(std::isfinite(c.estimate_time_constant) && c.estimate_time_constant > 0.0))
@@ -459,9 +461,15 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
   s = link.send(exchange_->packetChannel().c_str(), exchange_->packetBytes(), exchange_->packetSize(), t);
   if (!ok(s)) return s;
   ++packetsSent_;
-  if (prop) {
+  if (prop) {  // own entries as the partners decode them, so that everybody combines the same numbers
+    const CompactPacket& sent = exchange_->sentPacket();
     keepOwnProposal(slot);
+    Proposal& own = ownHist_[static_cast<std::size_t>((ownSent_ - 1) % ownCap_)];
+    own.xdot = sent.xdot;
+    if (cfg_.policy.kind != PolicyKind::Mean) own.mu = sent.mu;
+    if (cfg_.policy.kind == PolicyKind::Projected) own.H = sent.H;
     keepOwnScale();
+    ownScale_[static_cast<std::size_t>((ownScalesSent_ - 1) % ownCap_)] = sent.scale;
   }
   if (pos) lastPositionSlot_ = slot;
   if (est) lastEstimateSlot_ = slot;
@@ -548,6 +556,7 @@ Status CoopAgent::coordinate() noexcept {
     // Over a slow link a partner may not have spoken yet for seconds: until everybody has, every agent
     // agrees on standing still (instead of each moving on its own proposal).
     if (delayed() && n < exchange_->numAgents()) cyc_.xc.setZero();
+    if (delayed()) cyc_.xc *= cfg_.stale_gain;
   }
   Status s = retune();
   if (!ok(s)) return fail(s);

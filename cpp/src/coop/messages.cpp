@@ -280,6 +280,7 @@ Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
     auth_ = std::make_unique<CompactAuth>(cfg.keys, cfg.self_id, layout_->tag_bytes, replay);
     authChannel_ = auth_->addChannel(packetChannel_);
     rxPacket_ = std::make_unique<CompactPacket>();
+    txDecoded_ = std::make_unique<CompactPacket>();
     txPacket_.assign(static_cast<std::size_t>(kCompactMaxBytes), 0);
   }
 }
@@ -299,6 +300,9 @@ Status Exchange::packPacket(CompactPacket& pkt) noexcept {
     return finite ? Status::InvalidArgument : Status::NonFiniteInput;
   }
   if (!auth_->sign(authChannel_, pkt.slot, txPacket_.data(), n)) return Status::InvalidArgument;
+  // What the partners will decode (fixed point): the sender combines exactly these numbers too.
+  if (decodeCompact(*layout_, cfg_.policy, txPacket_.data(), n, pkt.slot, *txDecoded_) != CompactStatus::Ok)
+    return Status::InvalidArgument;
   ++txCount_;
   txPacketSize_ = n;
   return Status::Ok;

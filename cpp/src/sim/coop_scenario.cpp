@@ -11,6 +11,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "uvms/coop/compact.hpp"
 #include "uvms/coop/grasp.hpp"
 #include "uvms/coop/link_model.hpp"
 #include "uvms/model/lie.hpp"
@@ -85,6 +86,8 @@ ScenarioConfig loadScenario(const std::string& path) {
   c.predict_partners = root.getBool("predict_partners", c.predict_partners);
   c.exchange_timeout_intervals = root.getDouble("exchange_timeout_intervals", c.exchange_timeout_intervals);
   root.checkPositive("exchange_timeout_intervals", c.exchange_timeout_intervals);
+  c.delay_tolerance_s = root.getDouble("delay_tolerance_s", c.delay_tolerance_s);
+  root.checkPositive("delay_tolerance_s", c.delay_tolerance_s);
   const Vector vmax = root.getVector("vehicle_velocity_max", 6, c.vehicle_velocity_max);
   for (int i = 0; i < 6; ++i)
     if (!(vmax(i) > 0.0) || !std::isfinite(vmax(i)))
@@ -185,8 +188,26 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   double interval = cfg_.dt;
   const coop::LinkParams& lp = cfg_.link_model;
   const bool modelLink = cfg_.link != "memq";
-  if (modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 || lp.bitrate_bps > 0.0)) {
-    const int bytes = coop::encodedSize(cfg_.policy.kind) + coop::scaleEncodedSize();
+  const bool delayed =
+      modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 || lp.bitrate_bps > 0.0);
+  // Delayed: one compact packet per transmission (compact.hpp), at most what the link carries in one
+  // window: a TDMA slot minus latency and jitter (the packet must be heard before the next speaker), or
+  // the rate period, at the bit rate.
+  const coop::CompactLayout layout;
+  const int fullPacket = coop::compactSize(layout, cfg_.policy.kind, true, true, cfg_.estimate_period > 0.0);
+  const int proposalPacket = coop::compactSize(layout, cfg_.policy.kind, true, false, false);
+  if (delayed) {
+    if (lp.bitrate_bps > 0.0) {
+      const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
+      const double window = lp.tdma ? 1.0 / lp.rate_hz - lp.latency_s - lp.jitter_s
+                                    : static_cast<double>(sch.period_cycles) * cfg_.dt;
+      maxPacketBytes_ = static_cast<int>(std::floor(window * lp.bitrate_bps / 8.0 + 1e-9));
+      if (maxPacketBytes_ < proposalPacket)
+        throw std::invalid_argument(where + "link: a proposal packet of " + std::to_string(proposalPacket) +
+                                    " bytes does not fit into what the link carries per transmission (" +
+                                    std::to_string(maxPacketBytes_) + " bytes)");
+    }
+    const int bytes = maxPacketBytes_ > 0 ? std::min(maxPacketBytes_, fullPacket) : fullPacket;
     const double delay = lp.latency_s + lp.jitter_s + coop::airTime(lp, bytes);
     agreementDelay_ = static_cast<int>(std::ceil(delay / cfg_.dt - 1e-9)) + 1;
     if (agreementDelay_ > coop::kMaxAgreementDelay)
@@ -194,6 +215,10 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
                                   " cycles exceeds " + std::to_string(coop::kMaxAgreementDelay));
     const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
     interval = lp.tdma ? static_cast<double>(N) / lp.rate_hz : static_cast<double>(sch.period_cycles) * cfg_.dt;
+  }
+  if (delayed) {
+    const double oldest = static_cast<double>(agreementDelay_) * cfg_.dt + interval;
+    staleGain_ = std::min(1.0, cfg_.delay_tolerance_s / oldest);
   }
   exchangeTimeout_ = std::max(cfg_.exchange_timeout, cfg_.exchange_timeout_intervals * interval +
                                                          static_cast<double>(agreementDelay_) * cfg_.dt);
@@ -221,6 +246,19 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     ac.delayed_exchange = agreementDelay_ > 0;
     ac.predict_partners = cfg_.predict_partners;
     if (modelLink) ac.schedule = coop::scheduleFor(lp, i, N, cfg_.dt);
+    if (delayed) {
+      ac.compact = true;
+      ac.max_packet_bytes = maxPacketBytes_;
+      ac.stale_gain = staleGain_;
+      // One process, no secret to keep: every agent's key is generated from its id (the packets carry
+      // real tags, so sizes, air time and the receivers' checks are those of the vehicles).
+      for (const ScenarioAgent& sa : cfg_.agents) {
+        crypto::KeyBytes key(32);
+        for (std::size_t b = 0; b < key.size(); ++b)
+          key[b] = static_cast<uint8_t>((sa.id * 97 + static_cast<int>(b) * 31 + 7) & 0xff);
+        ac.keys[static_cast<uint32_t>(sa.id)] = key;
+      }
+    }
     ac.estimate_period = cfg_.estimate_period;
     ac.estimate_time_constant = cfg_.estimate_time_constant;
     ac.exchange_timeout = exchangeTimeout_;
@@ -411,6 +449,10 @@ Status CoopScenario::step() noexcept {
     coop::Link& l = *links_[static_cast<std::size_t>(i)];
     const uint64_t sent = l.counters().sent;
     if (!ok(a.sendScale(l, t)) || l.counters().sent == sent) continue;
+    if (a.config().compact) {
+      logMessage(a.exchange().packetChannel().c_str(), a.exchange().packetBytes(), a.exchange().packetSize(), t);
+      continue;
+    }
     // Delayed exchange: the proposal went out in this step as well.
     if (l.counters().sent > sent + 1)
       logMessage(a.exchange().twistChannel().c_str(), a.exchange().proposalBytes(),

@@ -130,6 +130,10 @@ struct AgentConfig {
   bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
   ExchangeSchedule schedule;      // the cycles in which this agent transmits (default: every cycle)
   bool predict_partners = false;  // carry the combined proposals forward to the current slot
+  // Factor on the common velocity of the delayed exchange (0, 1]: the older the information the team
+  // acts on, the more slowly it acts (the scenario derives it from the link: delay_tolerance_s over
+  // the oldest a combined proposal can be), so the delayed loop stays damped.
+  double stale_gain = 1.0;
   // Compact packets (messages.hpp ExchangeConfig::compact): over a link that takes one transmission per
   // slot the delayed exchange sends one signed packet per due cycle: the proposal and scale, and the
   // position and estimate when due and when they fit into max_packet_bytes (0: no limit). When they do

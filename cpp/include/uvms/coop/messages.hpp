@@ -197,6 +197,8 @@ class Exchange {
   // compact or the packet cannot be encoded; NonFiniteInput for NaN/Inf.
   Status packPacket(CompactPacket& pkt) noexcept;
   const uint8_t* packetBytes() const noexcept { return txPacket_.data(); }
+  // The last packed packet as the partners decode it (after packPacket returned Ok).
+  const CompactPacket& sentPacket() const noexcept { return *txDecoded_; }
   int packetSize() const noexcept { return txPacketSize_; }
   // Bytes of a packet with the given blocks (compact), of the LCM messages otherwise.
   int packetBytesFor(bool proposal, bool position, bool estimate) const noexcept;
@@ -287,7 +289,7 @@ class Exchange {
   std::string twistChannel_, scaleChannel_, positionChannel_, estimateChannel_, packetChannel_;
   std::unique_ptr<CompactLayout> layout_;
   std::unique_ptr<CompactAuth> auth_;
-  std::unique_ptr<CompactPacket> rxPacket_;
+  std::unique_ptr<CompactPacket> rxPacket_, txDecoded_;
   int authChannel_ = -1;
   uint8_t txCount_ = 0;
   std::vector<uint8_t> txPacket_;

@@ -74,6 +74,9 @@ struct ScenarioConfig {
   // A partner silent for this many of its message intervals (plus the link's delay) fades the agents out
   // into the object hold (the timeout is never shorter than exchange_timeout).
   double exchange_timeout_intervals = 4.0;
+  // Delayed exchange: the team acts at full speed on information up to this old; on older information
+  // (agreement delay + message interval of the link) its common velocity is scaled by this / that age.
+  double delay_tolerance_s = 1.0;
   Vector6 vehicle_velocity_max = (Vector6() << 1.0, 1.0, 1.0, 0.5, 0.5, 0.5).finished();
   double dt = 0.01;
   double duration = 150.0;
@@ -206,6 +209,9 @@ class CoopScenario {
   // exchange timeout they use [s].
   int agreementDelay() const noexcept { return agreementDelay_; }
   double exchangeTimeout() const noexcept { return exchangeTimeout_; }
+  // Delayed exchange: the largest compact packet one transmission may carry (0: no limit).
+  int maxPacketBytes() const noexcept { return maxPacketBytes_; }
+  double staleGain() const noexcept { return staleGain_; }
 
  private:
   void logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept;
@@ -235,6 +241,8 @@ class CoopScenario {
   double tiltMax_ = 0.0;
   int total_ = 0, k_ = 0;
   int agreementDelay_ = 0;
+  int maxPacketBytes_ = 0;
+  double staleGain_ = 1.0;  // delayed exchange: what one transmission may carry (0: no limit)
   double exchangeTimeout_ = 0.5;
   std::vector<Vector> prevYdot_;
   Vector6 prevXc_ = Vector6::Zero();
