@@ -88,6 +88,7 @@ py::dict metricsDict(const CoopScenario& s) {
   d["max_estimate_drift_m"] = m.max_estimate_drift_m;
   d["max_estimate_drift_rad"] = m.max_estimate_drift_rad;
   d["final_estimate_disagreement_m"] = m.final_estimate_disagreement_m;
+  d["max_estimate_disagreement_m"] = m.max_estimate_drift_m;
   d["final_estimate_disagreement_rad"] = m.final_estimate_disagreement_rad;
   d["max_object_stretch_m"] = m.max_object_stretch_m;
   d["agreement_delay_cycles"] = s.agreementDelay();
@@ -301,7 +302,9 @@ void bindCoop(py::module_& m) {
           py::init([](const std::string& path, std::optional<int> agents, std::optional<std::string> policy,
                       std::optional<std::string> law, std::optional<double> dt,
                       std::optional<double> duration, const std::optional<Eigen::Matrix4d>& goal,
-                      std::optional<std::string> log_path) {
+                      std::optional<std::string> log_path, std::optional<std::string> link_profile,
+                      std::optional<double> link_latency_s, std::optional<double> link_loss,
+                      std::optional<double> link_bitrate_bps, std::optional<int64_t> link_seed) {
             ScenarioConfig cfg = loadScenario(path);
             ScenarioOptions o;  // its -1 / "" mean "the scenario file's"; None here
             o.agents = agents.value_or(-1);
@@ -310,6 +313,11 @@ void bindCoop(py::module_& m) {
             o.dt = dt.value_or(-1.0);
             o.duration = duration.value_or(-1.0);
             o.log_path = log_path.value_or("");
+            o.link_profile = link_profile.value_or("");
+            o.link_latency_s = link_latency_s.value_or(-1.0);
+            o.link_loss = link_loss.value_or(-1.0);
+            o.link_bitrate_bps = link_bitrate_bps.value_or(-1.0);
+            o.link_seed = link_seed.value_or(-1);
             if (goal) {
               o.has_goal = true;
               o.goal.matrix() = *goal;
@@ -319,7 +327,39 @@ void bindCoop(py::module_& m) {
           py::arg("path"), py::arg("agents") = std::nullopt, py::arg("policy") = std::nullopt,
           py::arg("law") = std::nullopt, py::arg("dt") = std::nullopt, py::arg("duration") = std::nullopt,
           py::arg("goal") = std::nullopt, py::arg("log_path") = std::nullopt,
-          "Load a scenario YAML; None (the default) takes a value from the file, log_path None writes no log")
+          py::arg("link_profile") = std::nullopt, py::arg("link_latency_s") = std::nullopt,
+          py::arg("link_loss") = std::nullopt, py::arg("link_bitrate_bps") = std::nullopt,
+          py::arg("link_seed") = std::nullopt,
+          "Load a scenario YAML; None (the default) takes a value from the file, log_path None writes no log; "
+          "link_profile a named link-model profile and link_* single numbers overriding it")
+      .def(
+          "link_description",
+          [](const CoopScenario& s) {
+            const ScenarioConfig& c = s.config();
+            py::dict d;
+            d["type"] = c.link;
+            if (c.link != "memq") {
+              const coop::LinkParams& p = c.link_model;
+              d["profile"] = p.profile;
+              d["rate_hz"] = p.rate_hz;
+              d["bitrate_bps"] = p.bitrate_bps;
+              d["latency_s"] = p.latency_s;
+              d["jitter_s"] = p.jitter_s;
+              d["loss"] = p.loss;
+              d["burst"] = p.burst;
+              d["tdma"] = p.tdma;
+              d["seed"] = p.seed;
+            } else {
+              d["profile"] = "memq";
+            }
+            d["exchange"] = s.agreementDelay() > 0 ? "delayed" : "synchronous";
+            d["agreement_delay_cycles"] = s.agreementDelay();
+            d["exchange_timeout_s"] = s.exchangeTimeout();
+            d["max_packet_bytes"] = s.maxPacketBytes();
+            d["stale_gain"] = s.staleGain();
+            return d;
+          },
+          "the effective link (profile and every number) and the exchange timing it gives")
       .def(
           "step", [](CoopScenario& s) { raiseIfFailed(s.step(), "step"); },
           "one synchronous cycle of every agent; a failed agent cycle raises ControlError")

@@ -172,6 +172,23 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   if (!opt.law.empty()) cfg_.law = coop::parseLaw(opt.law);
   if (opt.dt > 0.0) cfg_.dt = opt.dt;
   if (opt.duration > 0.0) cfg_.duration = opt.duration;
+  if (!opt.link_profile.empty()) {
+    cfg_.link = "model";
+    cfg_.link_model = coop::linkProfile(opt.link_profile);
+  }
+  const bool overrides =
+      opt.link_latency_s >= 0.0 || opt.link_loss >= 0.0 || opt.link_bitrate_bps >= 0.0 || opt.link_seed >= 0;
+  if (overrides && cfg_.link == "memq")
+    throw std::invalid_argument(where + "link: latency, loss, bit rate and seed need a link-model profile");
+  if (opt.link_latency_s >= 0.0) cfg_.link_model.latency_s = opt.link_latency_s;
+  if (opt.link_loss >= 0.0) cfg_.link_model.loss = opt.link_loss;
+  if (opt.link_bitrate_bps >= 0.0) cfg_.link_model.bitrate_bps = opt.link_bitrate_bps;
+  if (opt.link_seed >= 0) cfg_.link_model.seed = static_cast<uint64_t>(opt.link_seed);
+  // A loss above a profile's burst floor 1 / (1 - loss) needs a longer burst: keep the profile's
+  // burstiness only where it is still valid.
+  if (cfg_.link_model.burst > 1.0 && cfg_.link_model.burst < 1.0 / (1.0 - cfg_.link_model.loss))
+    cfg_.link_model.burst = 1.0 / (1.0 - cfg_.link_model.loss);
+  if (cfg_.link != "memq") coop::validate(cfg_.link_model, where + "link");
   if (!(std::isfinite(cfg_.dt) && cfg_.dt > 0.0 && std::isfinite(cfg_.duration) && cfg_.duration > 0.0))
     throw std::invalid_argument(where + "dt and duration must be finite and > 0");
   goal_ = opt.has_goal ? opt.goal : cfg_.goal;

@@ -170,6 +170,11 @@ struct ScenarioOptions {
   double dt = -1.0, duration = -1.0;
   bool has_goal = false;
   Isometry goal = Isometry::Identity();
+  // The link: a named profile of the link model (link_model.hpp; "": the YAML's link) and single numbers
+  // overriding it (< 0: the profile's / the YAML's).
+  std::string link_profile;
+  double link_latency_s = -1.0, link_loss = -1.0, link_bitrate_bps = -1.0;
+  int64_t link_seed = -1;
 };
 
 class CoopScenario {
