@@ -10,6 +10,7 @@ vehicle position every position_period), in this process over LCM memq:// or ove
 acoustic link.
 
     run = CoopRun(agents=2, policy="weighted", law="constrained", log_path="out/log.lcm")
+    run = CoopRun(agents=2, link="acoustic", loss=0.3)   # a named link profile, one number overridden
     run.run()
     summary = run.summary()      # the summary.json content
     run.write(out_dir)           # summary.json, plots per agent and of the cooperation (from the log)
@@ -18,6 +19,7 @@ acoustic link.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -41,6 +43,45 @@ admissible_subspace = _coop.admissible_subspace
 POLICIES = ("mean", "weighted", "projected")
 LAWS = tuple(_coop.LAWS)
 SHIPPED = {2: "coop_2.yaml", 3: "coop_3.yaml"}
+#: coop::CoopMode in its order (cpp/include/uvms/coop/agent.hpp), the names of daemon_status_t.coop_mode
+COOP_MODES = ("cooperating", "fading_out", "holding_object", "fading_in")
+# The named profiles of the link model until uvms._core binds them (coop/link_model.hpp linkProfileNames)
+_LINK_PROFILES = ("ideal", "tether", "optical", "acoustic", "acoustic-slow")
+
+
+def link_profile_names() -> tuple[str, ...]:
+    """The named link profiles of the link model (config/README.md, the scenario's ``link:`` block)."""
+    names = getattr(_coop, "link_profile_names", None)
+    return tuple(names()) if names is not None else _LINK_PROFILES
+
+
+def link_options(
+    link: str | None = None,
+    latency: float | None = None,
+    loss: float | None = None,
+    bitrate: float | None = None,
+    seed: int | None = None,
+) -> dict[str, Any]:
+    """The Scenario keyword arguments (ScenarioOptions link_*) of a link profile and the numbers that
+    override it; None keeps the scenario YAML's (or the profile's) value. ValueError names the option."""
+    if link is not None and link not in link_profile_names():
+        raise ValueError(f"unknown link profile '{link}' (known: {', '.join(link_profile_names())})")
+    if latency is not None and not (math.isfinite(latency) and latency >= 0.0):
+        raise ValueError(f"latency must be a finite number of seconds >= 0, got {latency}")
+    if loss is not None and not (0.0 <= loss < 1.0):
+        raise ValueError(f"loss must be a probability in [0, 1), got {loss}")
+    if bitrate is not None and not (math.isfinite(bitrate) and bitrate >= 0.0):
+        raise ValueError(f"bitrate must be a finite number of bit/s >= 0 (0: unlimited), got {bitrate}")
+    if seed is not None and seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    kw = {
+        "link_profile": link,
+        "link_latency_s": latency,
+        "link_loss": loss,
+        "link_bitrate_bps": bitrate,
+        "link_seed": seed,
+    }
+    return {k: v for k, v in kw.items() if v is not None}
 
 
 def scenario_config(agents: int) -> Path:
@@ -78,7 +119,14 @@ class CoopRun:
         dt: float | None = None,
         duration: float | None = None,
         log_path: str | os.PathLike | None = None,
+        link: str | None = None,
+        latency: float | None = None,
+        loss: float | None = None,
+        bitrate: float | None = None,
+        seed: int | None = None,
     ) -> None:
+        """link: a named link profile (link_profile_names()); latency [s], loss [0, 1), bitrate [bit/s,
+        0 unlimited] and seed override single numbers of it. None everywhere: the scenario YAML's."""
         if agents < 2:
             raise ValueError(f"at least 2 agents are needed, got {agents}")
         if policy is not None and policy not in POLICIES:
@@ -89,6 +137,9 @@ class CoopRun:
             config = resolve_config(config, SHIPPED.get(agents, f"coop_{agents}.yaml"))
         self.config = Path(config) if config is not None else scenario_config(agents)
         self.log_path = Path(log_path) if log_path is not None else None
+        link_kw = link_options(link, latency, loss, bitrate, seed)
+        if link_kw and not hasattr(Scenario, "link_description"):
+            raise ValueError("this build of uvms._core has no configurable link (ScenarioOptions link_*)")
         self.scenario = Scenario(
             str(self.config),
             agents=agents,
@@ -98,6 +149,7 @@ class CoopRun:
             duration=duration,
             goal=goal_matrix(goal) if goal is not None else None,
             log_path=str(self.log_path) if self.log_path is not None else None,
+            **link_kw,
         )
         self.wall_time_s: float | None = None
         self.log_time_s: float | None = None  # finishing the log after the run
@@ -192,7 +244,9 @@ class CoopRun:
             "min_common_scale": float(m["min_scale"]),
             "final_common_velocity_norm": float(np.linalg.norm(xc[-1])),
             "exchange": {i: r["exchange"] for i, r in zip(ids, recs)},
-            "link": {i: r["link"] for i, r in zip(ids, recs)},
+            "link_counters": {i: r["link"] for i, r in zip(ids, recs)},
+            "final_mode": {i: COOP_MODES[int(r["mode"][-1])] for i, r in zip(ids, recs)},
+            **self._link_figures(am),
             # single-vehicle keys, over all agents (the per-agent min_joint_margin_rad / max_tilt_rad above)
             "min_joint_margin_all_rad": margin,
             "max_tilt_all_rad": tilt_max,
@@ -207,6 +261,21 @@ class CoopRun:
             "failed_cycles": int(m["failed_cycles"]),
         }
         return out
+
+    def _link_figures(self, am: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        """The link and what it did to the cooperation (README, "Cooperation over a real link")."""
+        s = self.scenario
+        if not hasattr(s, "link_description"):  # a uvms._core without the link model
+            return {}
+        m = s.metrics
+        return {
+            "link": dict(s.link_description()),
+            "time_in_hold_s": {i: float(a["time_in_hold_s"]) for i, a in am.items()},
+            "bytes_sent": {i: int(a["bytes_sent"]) for i, a in am.items()},
+            "max_object_stretch_m": float(m["max_object_stretch_m"]),
+            "estimate_disagreement_m": float(m["final_estimate_disagreement_m"]),
+            "max_estimate_disagreement_m": float(m["max_estimate_disagreement_m"]),
+        }
 
     def write(
         self, out_dir: str | os.PathLike, plots: bool = True, say: Callable[[str], None] | None = None

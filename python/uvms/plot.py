@@ -22,10 +22,8 @@ cycle kept; the log keeps every cycle) and the figures are drawn in parallel pro
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -34,6 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .parallel import process_pool  # noqa: E402
 from .summary import (  # noqa: E402
     Records,
     TaskRecord,
@@ -277,7 +276,7 @@ def draw(jobs: Sequence[Job], processes: int | None = None) -> list[Path]:
     n = min(len(jobs), processes or os.cpu_count() or 1)
     if n <= 1:
         return [_run_job(j) for j in jobs]
-    with _pool(n) as pool:
+    with process_pool(n) as pool:
         return list(pool.map(_run_job, jobs))
 
 
@@ -293,13 +292,6 @@ def _agent_figures(log_path: str, agent: int, out_dir: Path) -> Records:
     for job in figure_jobs(rec, out_dir):
         _run_job(job)
     return rec
-
-
-def _pool(n: int) -> ProcessPoolExecutor:
-    # fork: the workers inherit the imported modules (no second matplotlib start-up per process)
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-    return ProcessPoolExecutor(max_workers=n, mp_context=ctx)
 
 
 def plot_log(
@@ -334,7 +326,7 @@ def plot_log(
         recs = {a: _agent_figures(log, a, dirs[a]) for a in agents}
         proposals = coop_plot.read_proposals(log)
     else:
-        with _pool(n) as pool:
+        with process_pool(n) as pool:
             futures = {a: pool.submit(_agent_figures, log, a, dirs[a]) for a in agents}
             prop = pool.submit(coop_plot.read_proposals, log)
             recs = {a: f.result() for a, f in futures.items()}

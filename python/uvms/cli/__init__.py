@@ -1,8 +1,9 @@
 """``uvmsctl``: the uvms command line.
 
     uvmsctl sim single|dual --out DIR [--goal X Y Z ROLL PITCH YAW] [--dt S] [--duration S] [--config FILE]
-    uvmsctl sim coop --agents N --out DIR [...]   cooperative transport by N vehicles
+    uvmsctl sim coop --agents N --out DIR [--link PROFILE ...]   cooperative transport by N vehicles
     uvmsctl hil coop --agents N --out DIR [...]   N uvmsd in lockstep with N simulated vehicles
+    uvmsctl study link --out DIR [--jobs N] [--quick]  the transport over every link profile, loss and latency
     uvmsctl plot LOG --out DIR [--agent ID]       redraw the plots of any uvms LCM log
     uvmsctl summary LOG [--agent ID]              print the summary computed from a log
     uvmsctl check-config FILE...                  validate uvmsd, mission, vehicle or scenario YAML
@@ -34,6 +35,7 @@ from .common import EXIT_INTERRUPTED, EXIT_OK
 COMMAND_GROUPS = (
     "sim",
     "hil",
+    "study",  # study link
     "..supervisor.cli",  # mission run|check, demo
     "plot",
     "tools",  # export, replay, status

@@ -24,6 +24,7 @@ from .common import (
     not_reached_status,
     positive_float,
 )
+from .link_options import add_link_options, link_arguments
 from .plot import plots_if_available
 from .progress import Progress
 
@@ -215,8 +216,8 @@ def _add_coop_parser(subparsers) -> argparse.ArgumentParser:
         help="N vehicles carrying one object, exchanging six numbers per cycle over LCM",
         description="Cooperative transport (paper section IV, eqs. 10-14): each vehicle runs its own "
         "controller and cooperative law, and the agents exchange only encoded LCM messages (LCM memq:// in "
-        "this process, or the simulated acoustic link of the scenario YAML), the vehicle positions for the "
-        "vehicle-distance task included. Writes log.lcm (all agents and every exchanged message), "
+        "this process, or the simulated link of the scenario YAML or of --link), the vehicle positions for "
+        "the vehicle-distance task included. Writes log.lcm (all agents and every exchanged message), "
         "summary.json and plots (per agent and the object path) into --out.",
     )
     p.add_argument("--agents", type=int, default=2, help="number of vehicles (2 or 3 shipped; default 2)")
@@ -241,12 +242,38 @@ def _add_coop_parser(subparsers) -> argparse.ArgumentParser:
         config_help="scenario YAML (default: config/coop_<N>.yaml)",
         transition_option=False,
     )
+    add_link_options(p)
     p.set_defaults(func=run_coop)
     return p
 
 
 def _fmt(x: float | None, unit: str = "") -> str:
     return "never" if x is None else f"{x:.3g}{(' ' + unit) if unit else ''}"
+
+
+def link_description_text(link: dict) -> str:
+    """One line of the effective link parameters: its profile name and every number."""
+    numbers = ", ".join(
+        f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in link.items() if k != "profile"
+    )
+    return f"{link.get('profile', '?')} ({numbers})"
+
+
+def link_report(s: dict) -> str:
+    """The report lines of the link figures of a coop summary.json."""
+    lines = [f"  link {link_description_text(s['link'])}"]
+    for a in s["agents"]:
+        k = str(a)
+        lines.append(
+            f"  agent {a}: {s['bytes_sent'][k]} bytes sent, {s['time_in_hold_s'][k]:.3g} s in the object "
+            f"hold, ended {s['final_mode'][k].replace('_', ' ')}"
+        )
+    lines.append(
+        f"  max object stretch {1e3 * s['max_object_stretch_m']:.3g} mm, estimate disagreement "
+        f"{1e3 * s['estimate_disagreement_m']:.3g} mm at the end "
+        f"(max {1e3 * s['max_estimate_disagreement_m']:.3g} mm)"
+    )
+    return "\n".join(lines)
 
 
 def run_coop(args: argparse.Namespace) -> int:
@@ -257,6 +284,9 @@ def run_coop(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     if args.dt is not None and args.duration is not None and args.dt > args.duration:
         error(f"--dt ({args.dt}) is longer than --duration ({args.duration})")
+        return EXIT_USAGE
+    link = link_arguments(args)
+    if link is None:
         return EXIT_USAGE
     plots = plots_if_available(args.no_plots) is not None
     out: Path = args.out
@@ -273,6 +303,7 @@ def run_coop(args: argparse.Namespace) -> int:
             dt=args.dt,
             duration=args.duration,
             log_path=log_path,
+            **link,
         )
     except (ValueError, RuntimeError) as e:
         error(str(e))
@@ -301,6 +332,8 @@ def run_coop(args: argparse.Namespace) -> int:
                 f"{_fmt(s['time_to_1cm_s'][k], 's')}, speed ratio {_fmt(s['speed_ratio'][k])}, worst "
                 f"safety-row violation {s['max_safety_row_violation'][k]:.3g}"
             )
+        if "link" in s:
+            print(link_report(s))
         print(
             f"  max object-twist mismatch {s['max_object_twist_mismatch']:.3g}, max estimate drift "
             f"{s['max_estimate_drift_m']:.4g} m, min vehicle distance {s['min_vehicle_distance_m']:.3f} m "
