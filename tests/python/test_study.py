@@ -265,3 +265,12 @@ def test_sim_coop_link_report(tmp_path, capsys):
     assert s["max_object_stretch_m"] >= 0 and s["max_estimate_disagreement_m"] >= s["estimate_disagreement_m"]
     text = capsys.readouterr().out
     assert "link optical (" in text and "bytes sent" in text and "max object stretch" in text
+
+
+def test_study_link_is_a_command_group():
+    from uvms.cli import COMMAND_GROUPS
+
+    assert "study" in COMMAND_GROUPS
+    with pytest.raises(SystemExit) as e:
+        main(["study", "--help"])
+    assert e.value.code == 0

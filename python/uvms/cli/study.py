@@ -20,7 +20,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "link",
         help="the two-vehicle transport over every link profile, a loss and a latency sweep",
         description="The standard two-vehicle transport (config/coop_2.yaml, paper section IV-C) over every "
-        "named link profile, and on the base profile over loss 0, 10, ..., 50 %% and latency 0, 0.5, ..., "
+        "named link profile, and on the base profile over loss 0, 10, ..., 50 % and latency 0, 0.5, ..., "
         "2 s. One process per run, each writing DIR/<run>/summary.json; then DIR/study.md (tables), "
         "DIR/study.json (everything) and the plots (with the [plot] extra).",
     )
