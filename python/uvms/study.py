@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from . import coop
+from ._core import coop as _coop
 from .parallel import process_pool
 
 LOSS_SWEEP = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
@@ -217,8 +218,21 @@ def run_study(
 
 
 def encoding_table(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Size of every exchanged message (the LCM encodings, uvms._core.coop) and its air time at the bit
-    rate of each profile of the study that has one and at MODEM_BITRATES: air time = 8 bytes / bitrate."""
+    """Bytes and air time (8 bytes / bitrate) of what the agents exchange. With the link budget of
+    uvms._core (exchange_link_budget: per slot, the proposal and the scale of each policy, LCM with its
+    authentication trailer and the compact encoding) its rows; otherwise every LCM message's size at
+    MODEM_BITRATES and at the bit rate of each profile of the study that has one."""
+    budget = getattr(_coop, "exchange_link_budget", None)
+    if budget is not None:
+        return [
+            {
+                "message": f"exchange per slot, {r['policy']} policy",
+                "encoding": r["encoding"],
+                "bytes": int(r["bytes"]),
+                "air_time_s": {f"{float(b):g}": float(t) for b, t in r["air_s"].items()},
+            }
+            for r in budget()
+        ]
     rates = set(MODEM_BITRATES)
     for e in entries:
         b = ((e.get("summary") or {}).get("link") or {}).get("bitrate_bps")

@@ -6,6 +6,7 @@ import json
 
 import pytest
 from uvms import coop, study
+from uvms._core import coop as _coop
 from uvms.cli import main
 
 # The configurable link of the scenario runner (ScenarioOptions link_*, CoopScenario.link_description).
@@ -173,10 +174,11 @@ def test_markdown_tables_of_a_study():
     assert any(line.startswith("| acoustic, latency 1 s | FAILED: RuntimeError: boom") for line in lines)
     assert "| profile | latency_s | bitrate_bps | tdma |" in lines
     assert "| acoustic | 0.5 | 460 | True |" in lines
-    # 70 bytes (weighted proposal) at 460 bit/s: 8 * 70 / 460 s
-    assert any(
-        line.startswith("| proposal, weighted policy | lcm | 70 |") and "| 1.22 |" in line for line in lines
-    )
+    if hasattr(_coop, "exchange_link_budget"):  # the link budget of both encodings
+        assert any(line.startswith("| exchange per slot, weighted policy | compact |") for line in lines)
+    else:  # 70 bytes (weighted proposal) at 460 bit/s: 8 * 70 / 460 s
+        w = "| proposal, weighted policy | lcm | 70 |"
+        assert any(line.startswith(w) and "| 1.22 |" in line for line in lines)
     assert lines[-1] == "No plots: test."
 
 
