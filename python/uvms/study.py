@@ -150,13 +150,12 @@ def outcome(fig: dict[str, Any]) -> str:
 
 
 def progress_line(k: int, n: int, run: StudyRun, fig: dict[str, Any] | None, err: str | None) -> str:
+    """The line of the k-th finished run of n: which, its final error, reached or in the safe hold."""
     head = f"[{k:{len(str(n))}d}/{n}] {run.label()}: "
     if fig is None:
         return head + f"FAILED: {err}"
-    return (
-        head
-        + f"final error {fig['final_error_mm']:.3g} mm / {fig['final_error_mrad']:.3g} mrad, {outcome(fig)}"
-    )
+    err_mm, err_mrad = number(fig["final_error_mm"]), number(fig["final_error_mrad"])
+    return head + f"final error {err_mm} mm / {err_mrad} mrad, {outcome(fig)}"
 
 
 def run_study(
@@ -255,11 +254,16 @@ def encoding_table(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------------------------- outputs
-def _cell(x: Any, fmt: str = ".3g") -> str:
+def number(x: float) -> str:
+    """Three significant digits, without an exponent above 1000 (8540, not 8.54e+03)."""
+    return f"{x:.0f}" if abs(x) >= 1000 else f"{x:.3g}"
+
+
+def _cell(x: Any, fmt: str | None = None) -> str:
     if x is None:
         return "—"
     if isinstance(x, float):
-        return format(x, fmt)
+        return number(x) if fmt is None else format(x, fmt)
     return str(x)
 
 
@@ -349,7 +353,7 @@ def markdown(study: dict[str, Any], plots: Sequence[Path] = (), plot_note: str |
         lines += _table(
             ("message", "encoding", "bytes", *(f"air time at {r} bit/s [s]" for r in rates)),
             [
-                [m["message"], m["encoding"], str(m["bytes"]), *(f"{m['air_time_s'][r]:.3g}" for r in rates)]
+                [m["message"], m["encoding"], str(m["bytes"]), *(number(m["air_time_s"][r]) for r in rates)]
                 for m in enc
             ],
         )
