@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from uvms import coop, study
@@ -202,7 +203,8 @@ def test_quick_study_end_to_end(tmp_path, capsys):
     runs = study.plan(quick=True)
     progress = [line for line in printed if line.startswith("[")]
     assert len(progress) == len(runs)
-    assert all("final error" in line and ("reached" in line or "safe hold" in line) for line in progress)
+    ends = r"(reached at [0-9.]+ s|not reached, safe hold \(|not reached \()"
+    assert all(re.search(r"final error [0-9.]+ mm / [0-9.]+ mrad, " + ends, line) for line in progress)
     assert {line.split("] ")[1].split(":")[0] for line in progress} == {r.label() for r in runs}
     js = json.loads((out / "study.json").read_text())
     assert set(js) >= {"scenario", "duration_s", "seed", "processes", "runs", "encodings", "plots"}
@@ -241,7 +243,8 @@ def test_quick_study_end_to_end(tmp_path, capsys):
 @needs_link
 def test_same_seed_same_summary():
     def summary(seed: int) -> dict:
-        r = coop.CoopRun(agents=2, duration=3.0, link="acoustic", loss=0.4, seed=seed)
+        # optical: 20 messages per second and agent, so that 40 % loss draws differ between seeds
+        r = coop.CoopRun(agents=2, duration=3.0, link="optical", loss=0.4, seed=seed)
         r.run()
         s = r.summary()
         s.pop("wall_time_s")
