@@ -11,6 +11,7 @@ void bindIcat(py::module_& m);
 void bindModel(py::module_& m);
 void bindSim(py::module_& m);
 void bindCoop(py::module_& m);
+void bindCompact(py::module_& m);
 }  // namespace uvms::python
 
 PYBIND11_MODULE(_core, m) {
@@ -25,4 +26,5 @@ PYBIND11_MODULE(_core, m) {
   uvms::python::bindSim(sim);
   auto coop = m.def_submodule("coop", "Cooperative transport (paper section IV, eqs. 8-14)");
   uvms::python::bindCoop(coop);
+  uvms::python::bindCompact(coop);
 }
