@@ -6,7 +6,9 @@
 //              sender id before any HMAC (LcmIo::authenticate);
 //   sign out:  vehicle_state_t (7 joints, every cycle) and our coop_twist_mu_t and coop_scale_t (3).
 // Real encoded messages; the replay window is updated as in the daemon. Per message: BM_Sign/BM_Verify
-// by size. Run with
+// by size. BM_CompactExchange: one compact packet of the slow-link encoding (uvms/coop/compact.hpp,
+// compact_auth.hpp) per policy, encoded and signed by one agent, received (decoded, tag, window) by
+// another. Run with
 //   build/<dir>/bench/bench_auth --benchmark_repetitions=10 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -22,6 +24,8 @@
 #include <uvms_msgs/vehicle_state_t.hpp>
 #include <vector>
 
+#include "uvms/coop/compact.hpp"
+#include "uvms/coop/compact_auth.hpp"
 #include "uvms/daemon/auth.hpp"
 
 namespace {
@@ -135,6 +139,36 @@ void BM_Verify(benchmark::State& st) {
   st.SetBytesProcessed(st.iterations() * st.range(0));
 }
 BENCHMARK(BM_Verify)->Arg(34)->Arg(300)->Arg(1500)->Unit(benchmark::kMicrosecond);
+
+void BM_CompactExchange(benchmark::State& st) {
+  using namespace uvms::coop;
+  const PolicyKind policy = PolicyKind(st.range(0));
+  std::map<std::uint32_t, KeyBytes> k{{1, KeyBytes(32, 1)}, {2, KeyBytes(32, 2)}};
+  CompactAuth tx(k, 1, kCompactDefaultTagBytes), rx(k, 2, kCompactDefaultTagBytes);
+  tx.addChannel("COOP_OBJ_C");
+  rx.addChannel("COOP_OBJ_C");
+  const CompactLayout layout;
+  CompactPacket p, out;
+  p.agent_id = 1;
+  p.has_proposal = true;
+  p.xdot << 0.1, -0.2, 0.05, 0.01, 0.0, -0.02;
+  p.mu = 0.3;
+  p.scale = 0.9;
+  std::uint8_t buf[kCompactMaxBytes];
+  int rejected = 0;
+  for (auto _ : st) {
+    ++p.slot;
+    ++p.seq;
+    const int n = encodeCompact(layout, policy, p, buf, kCompactMaxBytes);
+    tx.sign(0, p.slot, buf, n);
+    rejected += rx.receive(0, layout, policy, buf, n, p.slot, out) != CompactStatus::Ok;
+    benchmark::DoNotOptimize(out.xdot.data());
+  }
+  st.counters["bytes"] = compactSize(layout, policy, true, false, false);
+  st.counters["rejected"] = rejected;
+  st.SetLabel(policyName(policy));
+}
+BENCHMARK(BM_CompactExchange)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
