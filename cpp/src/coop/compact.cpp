@@ -161,7 +161,7 @@ CompactLayout loadCompactLayout(ConfigMap& m) {
     m.fail("tag_bytes", "must be in [" + std::to_string(kCompactMinTagBytes) + ", " +
                             std::to_string(kCompactMaxTagBytes) + "] (got " + std::to_string(l.tag_bytes) +
                             ")");
-  validateLayout(l, m.path());  // the remaining checks (none expected to fire after the ones above)
+  validateLayout(l, m.file() + ": " + m.path());  // the whole layout (the checks above name the key)
   return l;
 }
 

@@ -5,6 +5,7 @@
 // sizes, the YAML layout, and no allocation on the hot path.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -153,6 +154,30 @@ TEST(Compact, EveryFieldRoundTripsWithinMaxError) {
         EXPECT_EQ(out.H, Matrix6::Identity());  // not sent
       }
     }
+}
+
+// The documented eigenvalue tolerance of a decoded admissible-subspace matrix (eigenvalues in [0, 1]):
+// each eigenvalue moves by at most |E|_2 <= 6 maxError(h).
+TEST(Compact, DecodedHEigenvaluesStayWithinTheDocumentedTolerance) {
+  const CompactLayout l;
+  const double tol = 6.0 * maxError(l.h);
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 200; ++trial) {
+    Matrix6 A = Matrix6::NullaryExpr([&](Eigen::Index, Eigen::Index) { return u(rng) - 0.5; });
+    Eigen::SelfAdjointEigenSolver<Matrix6> es(A + A.transpose());
+    Vector6 ev;
+    for (int i = 0; i < 6; ++i) ev[i] = i < 2 ? double(i) : u(rng);  // include the ends 0 and 1
+    CompactPacket in;
+    in.has_proposal = true;
+    in.H = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+    const auto b = encode(l, PolicyKind::Projected, in);
+    CompactPacket out;
+    ASSERT_EQ(decodeCompact(l, PolicyKind::Projected, b.data(), int(b.size()), 0, out), CompactStatus::Ok);
+    const Vector6 got = Eigen::SelfAdjointEigenSolver<Matrix6>(out.H, Eigen::EigenvaluesOnly).eigenvalues();
+    EXPECT_GE(got.minCoeff(), -tol);
+    EXPECT_LE(got.maxCoeff(), 1.0 + tol);
+  }
 }
 
 TEST(Compact, AbsentBlocksAreNotSentAndDecodeToDefaults) {

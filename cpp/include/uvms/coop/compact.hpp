@@ -1,5 +1,5 @@
-// Compact encoding of the cooperative exchange for slow links (acoustic modems: 64 .. 5400 bit/s,
-// /work docs platform notes "Numbers for the inter-vehicle link"), beside the LCM messages of
+// Compact encoding of the cooperative exchange for slow links (acoustic modems: 64 .. 5400 bit/s; the
+// bytes and air time of both encodings: daemon/link_budget.hpp), beside the LCM messages of
 // messages.hpp that stay for fast links. One packet carries what one agent sends in one slot: its
 // proposal (algorithm.md 8.2-8.5: xdot_i*, mu_i for the weighted and projected policies, the common output
 // scale factor s_i, the 21 numbers of H_i for the projected one), and at a low rate its vehicle position
