@@ -32,9 +32,6 @@ DEFAULT_BASE = "acoustic"
 QUICK_LOSS = (0.0, 0.3)
 QUICK_LATENCY_S = (0.0, 1.0)
 QUICK_DURATION_S = 4.0
-#: bit rates [bit/s] of the air-time table besides those of the profiles: the acoustic modems of the
-#: platform notes (64 and 460 bit/s) and a fast one (5400 bit/s)
-MODEM_BITRATES = (64.0, 460.0, 5400.0)
 
 
 @dataclass(frozen=True)
@@ -212,44 +209,22 @@ def run_study(
         "processes": procs,
         "wall_time_s": time.perf_counter() - start,
         "runs": entries,
-        "encodings": encoding_table(entries),
+        "encodings": encoding_table(),
     }
 
 
-def encoding_table(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Bytes and air time (8 bytes / bitrate) of what the agents exchange. With the link budget of
-    uvms._core (exchange_link_budget: per slot, the proposal and the scale of each policy, LCM with its
-    authentication trailer and the compact encoding) its rows; otherwise every LCM message's size at
-    MODEM_BITRATES and at the bit rate of each profile of the study that has one."""
-    budget = getattr(_coop, "exchange_link_budget", None)
-    if budget is not None:
-        return [
-            {
-                "message": f"exchange per slot, {r['policy']} policy",
-                "encoding": r["encoding"],
-                "bytes": int(r["bytes"]),
-                "air_time_s": {f"{float(b):g}": float(t) for b, t in r["air_s"].items()},
-            }
-            for r in budget()
-        ]
-    rates = set(MODEM_BITRATES)
-    for e in entries:
-        b = ((e.get("summary") or {}).get("link") or {}).get("bitrate_bps")
-        if isinstance(b, (int, float)) and b > 0:
-            rates.add(float(b))
-    messages = [(f"proposal, {p} policy", coop.encoded_size(p)) for p in coop.POLICIES]
-    messages += [
-        ("output scale", coop.scale_encoded_size()),
-        ("vehicle position", coop.position_encoded_size()),
-    ]
+def encoding_table() -> list[dict[str, Any]]:
+    """Bytes and air time (8 bytes / bitrate) of what one agent sends per slot: the proposal and the scale
+    of each policy, LCM with its authentication trailer and the compact encoding (uvms._core's
+    exchange_link_budget, the same figures as bench/link_budget_table.py)."""
     return [
         {
-            "message": name,
-            "encoding": "lcm",
-            "bytes": size,
-            "air_time_s": {f"{r:g}": 8.0 * size / r for r in sorted(rates)},
+            "message": f"exchange per slot, {r['policy']} policy",
+            "encoding": r["encoding"],
+            "bytes": int(r["bytes"]),
+            "air_time_s": {f"{float(b):g}": float(t) for b, t in r["air_s"].items()},
         }
-        for name, size in messages
+        for r in _coop.exchange_link_budget()
     ]
 
 

@@ -10,10 +10,6 @@ from uvms import coop, study
 from uvms._core import coop as _coop
 from uvms.cli import main
 
-# The configurable link of the scenario runner (ScenarioOptions link_*, CoopScenario.link_description).
-needs_link = pytest.mark.skipif(
-    not hasattr(coop.Scenario, "link_description"), reason="uvms._core without the configurable link"
-)
 
 
 @pytest.mark.parametrize(
@@ -142,7 +138,7 @@ def _fake_study() -> dict:
         "processes": 2,
         "wall_time_s": 1.0,
         "runs": entries,
-        "encodings": study.encoding_table(entries),
+        "encodings": study.encoding_table(),
     }
 
 
@@ -175,11 +171,7 @@ def test_markdown_tables_of_a_study():
     assert any(line.startswith("| acoustic, latency 1 s | FAILED: RuntimeError: boom") for line in lines)
     assert "| profile | latency_s | bitrate_bps | tdma |" in lines
     assert "| acoustic | 0.5 | 460 | True |" in lines
-    if hasattr(_coop, "exchange_link_budget"):  # the link budget of both encodings
-        assert any(line.startswith("| exchange per slot, weighted policy | compact |") for line in lines)
-    else:  # 70 bytes (weighted proposal) at 460 bit/s: 8 * 70 / 460 s
-        w = "| proposal, weighted policy | lcm | 70 |"
-        assert any(line.startswith(w) and "| 1.22 |" in line for line in lines)
+    assert any(line.startswith("| exchange per slot, weighted policy | compact |") for line in lines)
     assert lines[-1] == "No plots: test."
 
 
@@ -193,7 +185,6 @@ def test_outputs_of_a_study(tmp_path):
     assert "![link_loss](link_loss.png)" in (tmp_path / "study.md").read_text()
 
 
-@needs_link
 def test_quick_study_end_to_end(tmp_path, capsys):
     out = tmp_path / "study"
     assert (
@@ -240,7 +231,6 @@ def test_quick_study_end_to_end(tmp_path, capsys):
     assert md[-1] == "No plots (--no-plots)."
 
 
-@needs_link
 def test_same_seed_same_summary():
     def summary(seed: int) -> dict:
         # optical: 20 messages per second and agent, so that 40 % loss draws differ between seeds
@@ -256,7 +246,6 @@ def test_same_seed_same_summary():
     assert summary(12)["link_counters"] != a["link_counters"]  # the seed does draw the losses
 
 
-@needs_link
 def test_sim_coop_link_report(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["sim", "coop", "--out", str(out), "--duration", "3", "--no-plots", "--link", "optical"]

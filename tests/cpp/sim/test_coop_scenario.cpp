@@ -11,6 +11,7 @@
 
 #include "support/alloc_counter.hpp"
 #include "support/temp_path.hpp"
+#include "uvms/coop/link_model.hpp"
 #include "uvms/sim/coop_scenario.hpp"
 
 using namespace uvms;
@@ -422,17 +423,64 @@ TEST(CoopScenario, ConfigurationErrors) {
 }
 
 TEST(CoopScenario, StepIsAllocationFree) {
-  // The whole scenario step (all agents, positions, records, metrics) without a log.
-  ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
-  sc.link = "model";
-  for (Law law : {Law::Paper, Law::Constrained}) {
-    sc.law = law;
-    ScenarioOptions o;
-    o.duration = 2.0;
-    CoopScenario s(sc, o);
-    s.run(10);
-    uvms::testing::AllocationCounter counter;
-    s.run(150);
-    EXPECT_EQ(counter.count(), 0u) << lawName(law);
+  // The whole scenario step (all agents, positions, estimates, records, metrics) without a log, on the
+  // synchronous model link and on the acoustic profile (delayed exchange, signed compact packets).
+  for (const char* profile : {"ideal", "acoustic"}) {
+    ScenarioConfig sc = loadScenario(cfg("coop_3.yaml"));
+    sc.link = "model";
+    sc.link_model = linkProfile(profile);
+    for (Law law : {Law::Paper, Law::Constrained}) {
+      sc.law = law;
+      ScenarioOptions o;
+      o.duration = 12.0;
+      CoopScenario s(sc, o);
+      s.run(10);
+      uvms::testing::AllocationCounter counter;
+      s.run(profile == std::string("ideal") ? 150 : 1000);
+      EXPECT_EQ(counter.count(), 0u) << profile << " " << lawName(law);
+      if (profile != std::string("ideal")) EXPECT_GT(s.agent(0).packetsSent(), 2);
+    }
   }
+}
+
+TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
+  // The standard two-vehicle transport over every named link (README "Cooperation over a real link").
+  // The agents keep the link's discipline (no transmission rejected by the model), nothing they receive
+  // is rejected, and each profile ends as the README's table says.
+  std::map<std::string, ScenarioMetrics> m;
+  std::map<std::string, uint64_t> rejectedByLink;
+  for (const std::string& name : linkProfileNames()) {
+    ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
+    sc.link = "model";
+    sc.link_model = linkProfile(name);
+    CoopScenario s(sc);
+    s.run();
+    m[name] = s.metrics();
+    for (int i = 0; i < 2; ++i) {
+      rejectedByLink[name] += s.link(i).counters().dropped_busy + s.link(i).counters().dropped_schedule;
+      EXPECT_EQ(s.agent(i).exchange().counters().rejected(), 0u) << name;
+    }
+    const ScenarioMetrics& x = m[name];
+    std::printf("[%s] final %.3g / %.3g mm, %.3g mrad, disagreement %.3g mm, stretch %.3g mm, hold %.3g s, "
+                "bytes %lld\n",
+                name.c_str(), x.agent[0].final_position_error_m * 1e3, x.agent[1].final_position_error_m * 1e3,
+                x.agent[0].final_orientation_error_rad * 1e3, x.final_estimate_disagreement_m * 1e3,
+                x.max_object_stretch_m * 1e3, x.agent[0].time_in_hold_s,
+                static_cast<long long>(x.agent[0].bytes_sent));
+    EXPECT_EQ(rejectedByLink[name], 0u) << name;
+    EXPECT_EQ(x.failed_cycles, 0) << name;
+  }
+  for (const char* name : {"ideal", "tether"}) {
+    for (const AgentMetrics& a : m[name].agent) {
+      EXPECT_LE(a.final_position_error_m, 0.5e-3) << name;
+      EXPECT_LE(a.final_orientation_error_rad, 0.5e-3) << name;
+    }
+    EXPECT_LE(m[name].final_estimate_disagreement_m, 0.5e-3) << name;
+  }
+  for (const AgentMetrics& a : m["optical"].agent) EXPECT_LE(a.final_position_error_m, 0.01);
+  for (const AgentMetrics& a : m["acoustic"].agent) EXPECT_LE(a.final_position_error_m, 0.02);
+  // acoustic-slow: safe, not there: the object still approaches the goal, nothing diverges.
+  const ScenarioMetrics& slow = m["acoustic-slow"];
+  for (const AgentMetrics& a : slow.agent) EXPECT_LT(a.final_position_error_m, 9.0);
+  EXPECT_LT(slow.max_object_stretch_m, 0.02);
 }
