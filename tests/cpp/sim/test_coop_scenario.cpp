@@ -338,6 +338,28 @@ TEST(CoopScenario, LinkBlockProfileGivesDefaultsKeysOverride) {
   EXPECT_THROW(CoopScenario s(fast), std::invalid_argument);
 }
 
+TEST(CoopScenario, IdealModelLinkIsTheMemqExchange) {
+  // The link model's ideal profile (every cycle, no air time, no latency, no loss) is the paper's
+  // synchronous exchange: the run is bit-identical to the one over LCM memq://.
+  ScenarioConfig memq = loadScenario(cfg("coop_3.yaml"));
+  ScenarioConfig ideal = memq;
+  ideal.link = "model";
+  ideal.link_model = linkProfile("ideal");
+  ScenarioOptions o;
+  o.duration = 3.0;
+  CoopScenario a(memq, o), b(ideal, o);
+  a.run();
+  b.run();
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(a.records(i).xc, b.records(i).xc);
+    EXPECT_EQ(a.records(i).realised, b.records(i).realised);
+    EXPECT_EQ(a.records(i).q, b.records(i).q);
+    EXPECT_EQ(b.link(i).counters().dropped_schedule + b.link(i).counters().dropped_busy, 0u);
+    EXPECT_EQ(a.link(i).counters().sent, b.link(i).counters().sent);
+  }
+  EXPECT_EQ(b.metrics().failed_cycles, 0);
+}
+
 TEST(CoopScenario, ConfigurationErrors) {
   EXPECT_THROW(loadScenario(cfg("no_such.yaml")), std::invalid_argument);
   ScenarioOptions o;
