@@ -360,10 +360,22 @@ TEST(LinkModel, ScheduleDueNextDueAndPhases) {
   EXPECT_EQ(scheduleFor(odd, 0, 1, cycle).period_cycles, 4);
   EXPECT_EQ(scheduleFor(linkProfile("tether"), 1, 2, cycle).period_cycles, 1);
   EXPECT_EQ(scheduleFor(linkProfile("ideal"), 1, 2, cycle).period_s, 0.0);
-  for (const std::string& name : linkProfileNames())
+  // The profiles, and TDMA / rate-limited links whose period is not a whole number of cycles.
+  std::vector<LinkParams> links;
+  for (const std::string& name : linkProfileNames()) links.push_back(linkProfile(name));
+  for (double rate : {0.3, 3.0, 7.0}) {
+    LinkParams q = linkProfile("acoustic");
+    q.rate_hz = rate;
+    q.bitrate_bps = 0.0;
+    links.push_back(q);
+    q.tdma = false;
+    links.push_back(q);
+  }
+  for (const LinkParams& p : links)
     for (int count : {1, 2, 3, 8})
       for (int i = 0; i < count; ++i) {
-        const ExchangeSchedule s = scheduleFor(linkProfile(name), i, count, cycle);
+        const std::string name = p.profile + (p.tdma ? " tdma " : " ") + std::to_string(p.rate_hz);
+        const ExchangeSchedule s = scheduleFor(p, i, count, cycle);
         // nextDue is the first due slot at or after k (brute force over a window of 2 rounds).
         int32_t expect = -1;
         for (int32_t k = 2 * 400 * count + 5; k >= 0; --k) {
@@ -373,13 +385,23 @@ TEST(LinkModel, ScheduleDueNextDueAndPhases) {
           }
         }
         EXPECT_FALSE(s.due(-1));
+        if (s.tdma) {  // exactly one due slot per own channel slot, its first control slot
+          int dueCount = 0;
+          for (int32_t k = 0; k < 4000; ++k) {
+            const int64_t c = static_cast<int64_t>(std::floor(k * cycle * p.rate_hz + 1e-9));
+            const bool first =
+                k == 0 || static_cast<int64_t>(std::floor((k - 1) * cycle * p.rate_hz + 1e-9)) != c;
+            EXPECT_EQ(s.due(k), first && c % count == i) << name << " " << k;
+            dueCount += s.due(k);
+          }
+          EXPECT_GT(dueCount, 0) << name;
+        }
         EXPECT_EQ(s.slotAt(s.slotStart(123456) - 1e-9), 123456);  // rounding of the slot clock
         EXPECT_EQ(s.slotAt(s.slotStart(123456) + 0.5 * cycle), 123456);
       }
   // The model accepts exactly the due cycles of the rate-limited and the every-cycle schedules.
-  for (const char* name : {"ideal", "tether", "optical"}) {
-    LinkParams p = linkProfile(name);
-    p.loss = 0.0;
+  for (LinkParams p : {linkProfile("ideal"), linkProfile("tether"), linkProfile("optical"), links.back()}) {
+    const std::string name = p.profile + " " + std::to_string(p.rate_hz);
     LinkModel m(p, 3);
     Delivery d;
     for (int32_t k = 0; k < 500; ++k)
