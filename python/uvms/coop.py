@@ -55,11 +55,6 @@ SHIPPED = {2: "coop_2.yaml", 3: "coop_3.yaml"}
 COOP_MODES = ("cooperating", "fading_out", "holding_object", "fading_in")
 
 
-def link_profile_names() -> tuple[str, ...]:
-    """The named link profiles of the link model (config/README.md, the scenario's ``link:`` block)."""
-    return tuple(_coop.link_profile_names())
-
-
 def link_options(
     link: str | None = None,
     latency: float | None = None,

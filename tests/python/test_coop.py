@@ -140,8 +140,9 @@ def test_cli_coop_short_run_writes_outputs(tmp_path):
     assert s["bytes_per_exchange_message"] == 238
     assert s["steps"] == 400
     assert s["max_object_twist_mismatch"] <= 1e-9
-    # proposal, scale and (position_period = dt in the shipped scenarios) position, per agent and cycle
-    assert s["exchange_messages_logged"] == 3 * 3 * 400
+    # proposal, scale and (position_period = dt in the shipped scenarios) position, per agent and cycle,
+    # and the object estimate every estimate_period (1 s: 4 per agent in the 4 s run)
+    assert s["exchange_messages_logged"] == 3 * 3 * 400 + 3 * 4
     assert (out / "log.lcm").is_file()
     for f in ("object_path.png", "cooperation.png", "agent_1/velocities.png", "agent_3/object_error.png"):
         assert (out / f).is_file(), f

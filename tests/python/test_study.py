@@ -226,8 +226,9 @@ def test_quick_study_end_to_end(tmp_path, capsys):
     # a lossier link never delivers more (the same seed, the same messages sent)
     assert by["loss-30"]["figures"]["messages_received"] <= by["loss-0"]["figures"]["messages_received"]
     md = (out / "study.md").read_text().splitlines()
+    results = [line for line in md if line.rstrip().endswith(("reached |", "safe hold |"))]  # run rows
     for r in runs:
-        assert sum(line.startswith(f"| {r.label()} |") for line in md) == 1, r.label()
+        assert sum(line.startswith(f"| {r.label()} |") for line in results) == 1, r.label()
     assert md[-1] == "No plots (--no-plots)."
 
 

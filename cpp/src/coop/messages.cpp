@@ -21,10 +21,11 @@ namespace uvms::coop {
 namespace {
 
 // An admissible-subspace matrix: symmetric by construction (upper triangle), eigenvalues in [0, 1].
-bool validH(const Matrix6& H) noexcept {
+// tol: 1e-9 for full precision; a fixed-point H is off by up to 6 maxError(h) in every eigenvalue (Weyl,
+// compact.hpp).
+bool validH(const Matrix6& H, double tol) noexcept {
   Eigen::SelfAdjointEigenSolver<Matrix6> es(H, Eigen::EigenvaluesOnly);
   if (es.info() != Eigen::Success) return false;
-  const double tol = 1e-9;
   return es.eigenvalues().minCoeff() >= -tol && es.eigenvalues().maxCoeff() <= 1.0 + tol;
 }
 
@@ -651,7 +652,8 @@ Verdict Exchange::storeScale(Slot& s, int32_t seq, double scale) noexcept {
 Verdict Exchange::storeProposal(Slot& s, int id, int32_t seq, Proposal p) noexcept {
   if (!p.xdot.allFinite() || !std::isfinite(p.mu)) return Verdict::NonFinite;
   if (seq < 0 || !(p.mu > 0.0)) return Verdict::InvalidValue;
-  if (cfg_.policy == PolicyKind::Projected && !validH(p.H)) return Verdict::InvalidValue;
+  const double tolH = layout_ ? 6.0 * maxError(layout_->h) + 1e-9 : 1e-9;
+  if (cfg_.policy == PolicyKind::Projected && !validH(p.H, tolH)) return Verdict::InvalidValue;
   if (tooFarAhead(seq) || p.xdot.head<3>().norm() > cfg_.max_linear_speed ||
       p.xdot.tail<3>().norm() > cfg_.max_angular_speed ||
       (cfg_.policy != PolicyKind::Mean && !(p.mu >= cfg_.mu_min && p.mu <= cfg_.mu_max)))

@@ -188,6 +188,14 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   // burstiness only where it is still valid.
   if (cfg_.link_model.burst > 1.0 && cfg_.link_model.burst < 1.0 / (1.0 - cfg_.link_model.loss))
     cfg_.link_model.burst = 1.0 / (1.0 - cfg_.link_model.loss);
+  // A TDMA schedule is laid out around the propagation delay: when the options lengthen the latency (a
+  // study's sweep, --latency), the slots grow so that a proposal packet is heard before the next speaker.
+  coop::LinkParams& lm = cfg_.link_model;
+  if (overrides && lm.tdma && lm.rate_hz > 0.0) {
+    const int bytes = coop::compactSize(coop::CompactLayout{}, cfg_.policy.kind, true, false, false);
+    const double need = coop::airTime(lm, bytes) + lm.latency_s + lm.jitter_s;
+    if (1.0 / lm.rate_hz < need) lm.rate_hz = 1.0 / (1.01 * need);
+  }
   if (cfg_.link != "memq") coop::validate(cfg_.link_model, where + "link");
   if (!(std::isfinite(cfg_.dt) && cfg_.dt > 0.0 && std::isfinite(cfg_.duration) && cfg_.duration > 0.0))
     throw std::invalid_argument(where + "dt and duration must be finite and > 0");
