@@ -298,40 +298,40 @@ void bindCoop(py::module_& m) {
 
   py::class_<CoopScenario>(m, "Scenario",
                            "N-agent cooperative transport run (synchronous cycle, LCM-encoded exchange)")
-      .def(
-          py::init([](const std::string& path, std::optional<int> agents, std::optional<std::string> policy,
-                      std::optional<std::string> law, std::optional<double> dt,
-                      std::optional<double> duration, const std::optional<Eigen::Matrix4d>& goal,
-                      std::optional<std::string> log_path, std::optional<std::string> link_profile,
-                      std::optional<double> link_latency_s, std::optional<double> link_loss,
-                      std::optional<double> link_bitrate_bps, std::optional<int64_t> link_seed) {
-            ScenarioConfig cfg = loadScenario(path);
-            ScenarioOptions o;  // its -1 / "" mean "the scenario file's"; None here
-            o.agents = agents.value_or(-1);
-            o.policy = policy.value_or("");
-            o.law = law.value_or("");
-            o.dt = dt.value_or(-1.0);
-            o.duration = duration.value_or(-1.0);
-            o.log_path = log_path.value_or("");
-            o.link_profile = link_profile.value_or("");
-            o.link_latency_s = link_latency_s.value_or(-1.0);
-            o.link_loss = link_loss.value_or(-1.0);
-            o.link_bitrate_bps = link_bitrate_bps.value_or(-1.0);
-            o.link_seed = link_seed.value_or(-1);
-            if (goal) {
-              o.has_goal = true;
-              o.goal.matrix() = *goal;
-            }
-            return std::make_unique<CoopScenario>(cfg, o);
-          }),
-          py::arg("path"), py::arg("agents") = std::nullopt, py::arg("policy") = std::nullopt,
-          py::arg("law") = std::nullopt, py::arg("dt") = std::nullopt, py::arg("duration") = std::nullopt,
-          py::arg("goal") = std::nullopt, py::arg("log_path") = std::nullopt,
-          py::arg("link_profile") = std::nullopt, py::arg("link_latency_s") = std::nullopt,
-          py::arg("link_loss") = std::nullopt, py::arg("link_bitrate_bps") = std::nullopt,
-          py::arg("link_seed") = std::nullopt,
-          "Load a scenario YAML; None (the default) takes a value from the file, log_path None writes no log; "
-          "link_profile a named link-model profile and link_* single numbers overriding it")
+      .def(py::init([](const std::string& path, std::optional<int> agents, std::optional<std::string> policy,
+                       std::optional<std::string> law, std::optional<double> dt,
+                       std::optional<double> duration, const std::optional<Eigen::Matrix4d>& goal,
+                       std::optional<std::string> log_path, std::optional<std::string> link_profile,
+                       std::optional<double> link_latency_s, std::optional<double> link_loss,
+                       std::optional<double> link_bitrate_bps, std::optional<int64_t> link_seed) {
+             ScenarioConfig cfg = loadScenario(path);
+             ScenarioOptions o;  // its -1 / "" mean "the scenario file's"; None here
+             o.agents = agents.value_or(-1);
+             o.policy = policy.value_or("");
+             o.law = law.value_or("");
+             o.dt = dt.value_or(-1.0);
+             o.duration = duration.value_or(-1.0);
+             o.log_path = log_path.value_or("");
+             o.link_profile = link_profile.value_or("");
+             o.link_latency_s = link_latency_s.value_or(-1.0);
+             o.link_loss = link_loss.value_or(-1.0);
+             o.link_bitrate_bps = link_bitrate_bps.value_or(-1.0);
+             o.link_seed = link_seed.value_or(-1);
+             if (goal) {
+               o.has_goal = true;
+               o.goal.matrix() = *goal;
+             }
+             return std::make_unique<CoopScenario>(cfg, o);
+           }),
+           py::arg("path"), py::arg("agents") = std::nullopt, py::arg("policy") = std::nullopt,
+           py::arg("law") = std::nullopt, py::arg("dt") = std::nullopt, py::arg("duration") = std::nullopt,
+           py::arg("goal") = std::nullopt, py::arg("log_path") = std::nullopt,
+           py::arg("link_profile") = std::nullopt, py::arg("link_latency_s") = std::nullopt,
+           py::arg("link_loss") = std::nullopt, py::arg("link_bitrate_bps") = std::nullopt,
+           py::arg("link_seed") = std::nullopt,
+           "Load a scenario YAML; None (the default) takes a value from the file, log_path None writes no "
+           "log; "
+           "link_profile a named link-model profile and link_* single numbers overriding it")
       .def(
           "link_description",
           [](const CoopScenario& s) {

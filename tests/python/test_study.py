@@ -7,9 +7,7 @@ import re
 
 import pytest
 from uvms import coop, study
-from uvms._core import coop as _coop
 from uvms.cli import main
-
 
 
 @pytest.mark.parametrize(

@@ -71,8 +71,9 @@ void checkTiming(const AgentConfig& c, const std::string& where) {
     throw std::invalid_argument(where + "agreement_delay above " + std::to_string(kMaxSyncAgreementDelay) +
                                 " needs the delayed exchange");
   if (c.delayed_exchange && c.agreement_delay < 1)
-    throw std::invalid_argument(where + "the delayed exchange needs agreement_delay >= 1 (a message sent after "
-                                        "coordinate() reaches the partners in a later cycle)");
+    throw std::invalid_argument(where +
+                                "the delayed exchange needs agreement_delay >= 1 (a message sent after "
+                                "coordinate() reaches the partners in a later cycle)");
   if (!(std::isfinite(c.stale_gain) && c.stale_gain > 0.0 && c.stale_gain <= 1.0))
     throw std::invalid_argument(where + "stale_gain must be in (0, 1]");
   if (!(std::isfinite(c.estimate_period) && c.estimate_period >= 0.0))
@@ -188,7 +189,8 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   ownScale_.assign(static_cast<std::size_t>(ownCap_), 1.0);
   // The slots a combined proposal can be old (a partner silent longer fades out) and a partner estimate
   // can lag behind its arrival.
-  const double horizon = std::max(cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0);
+  const double horizon =
+      std::max(cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0);
   history_ = static_cast<int>(std::ceil(horizon / cfg.period)) + cfg.agreement_delay + 2;
   xrefHist_.assign(static_cast<std::size_t>(history_), Vector6::Zero());
   ownPoseHist_.assign(static_cast<std::size_t>(history_), Isometry::Identity());
@@ -403,7 +405,8 @@ Status CoopAgent::sendEstimate(Link& link, double t) noexcept {
   // The own estimate (not the corrected one): the partners compare it with theirs of the same slot.
   Status s = exchange_->packEstimate(slot, cyc_.t, cyc_.own_object_pose);
   if (!ok(s)) return s;
-  s = link.send(exchange_->estimateChannel().c_str(), exchange_->estimateBytes(), exchange_->estimateSize(), t);
+  s = link.send(exchange_->estimateChannel().c_str(), exchange_->estimateBytes(), exchange_->estimateSize(),
+                t);
   if (ok(s)) lastEstimateSlot_ = slot;
   return s;
 }
@@ -433,7 +436,8 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
   };
   bool prop = true, pos = wantPos, est = wantEst;
   if (!fits(prop, pos, est)) {
-    const bool lowRate = (wantPos || wantEst) && packetsSent_ % cfg_.low_rate_every == cfg_.low_rate_every - 1;
+    const bool lowRate =
+        (wantPos || wantEst) && packetsSent_ % cfg_.low_rate_every == cfg_.low_rate_every - 1;
     if (lowRate) {  // the estimate first (the team's agreement), then the position if it fits too
       prop = false;
       est = wantEst && fits(false, false, true);

@@ -272,9 +272,12 @@ Exchange::Exchange(const ExchangeConfig& cfg) : cfg_(cfg) {
     layout_ = std::make_unique<CompactLayout>(cfg.layout ? *cfg.layout : CompactLayout{});
     validateLayout(*layout_, "coop exchange: compact");
     for (int id : sorted)
-      if (id > 255) throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " + std::to_string(id) + ")");
+      if (id > 255)
+        throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " +
+                                    std::to_string(id) + ")");
     if (cfg.self_id > 255)
-      throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " + std::to_string(cfg.self_id) + ")");
+      throw std::invalid_argument(where + "compact packets carry agent ids 0..255 (got " +
+                                  std::to_string(cfg.self_id) + ")");
     CompactReplay replay;
     replay.max_lead_slots = std::min<int32_t>(cfg.max_lead_slots, 16384);
     replay.max_age_slots = std::min<int32_t>(cfg.max_age_slots, 16384);
@@ -292,7 +295,8 @@ Status Exchange::packPacket(CompactPacket& pkt) noexcept {
   if (!auth_) return Status::InvalidArgument;
   pkt.agent_id = cfg_.self_id;
   pkt.seq = txCount_;
-  const int n = encodeCompact(*layout_, cfg_.policy, pkt, txPacket_.data(), static_cast<int>(txPacket_.size()));
+  const int n =
+      encodeCompact(*layout_, cfg_.policy, pkt, txPacket_.data(), static_cast<int>(txPacket_.size()));
   txPacketSize_ = 0;
   if (n < 0) {
     const bool finite = pkt.xdot.allFinite() && std::isfinite(pkt.mu) && std::isfinite(pkt.scale) &&
@@ -311,8 +315,8 @@ Status Exchange::packPacket(CompactPacket& pkt) noexcept {
 
 int Exchange::packetBytesFor(bool proposal, bool position, bool estimate) const noexcept {
   if (layout_) return compactSize(*layout_, cfg_.policy, proposal, position, estimate);
-  return (proposal ? encodedSize(cfg_.policy) + scaleEncodedSize() : 0) + (position ? positionEncodedSize() : 0) +
-         (estimate ? estimateEncodedSize() : 0);
+  return (proposal ? encodedSize(cfg_.policy) + scaleEncodedSize() : 0) +
+         (position ? positionEncodedSize() : 0) + (estimate ? estimateEncodedSize() : 0);
 }
 
 // One compact packet: decoded, authenticated and replay-checked by CompactAuth (nothing unauthenticated
@@ -604,7 +608,8 @@ bool Exchange::tooFarAhead(int32_t seq) const noexcept {
 }
 
 Verdict Exchange::storeEstimate(Slot& s, int id, int32_t seq, PartnerEstimate est) noexcept {
-  if (!std::isfinite(est.t) || !est.position.allFinite() || !est.rotation.allFinite()) return Verdict::NonFinite;
+  if (!std::isfinite(est.t) || !est.position.allFinite() || !est.rotation.allFinite())
+    return Verdict::NonFinite;
   if (seq < 0 || est.position.norm() > kMaxPositionNorm || est.rotation.norm() > kMaxRotationNorm)
     return Verdict::InvalidValue;
   if (tooFarAhead(seq)) return Verdict::OutOfBounds;
@@ -623,7 +628,8 @@ Verdict Exchange::storePosition(Slot& s, int id, int32_t seq, PartnerPosition po
   if (seq < 0 || pos.position.norm() > kMaxPositionNorm) return Verdict::InvalidValue;
   if (tooFarAhead(seq)) return Verdict::OutOfBounds;
   const int32_t newest =
-      s.numPositions > 0 ? s.positionSeq[static_cast<std::size_t>((s.numPositions - 1) % kExchangeHistory)] : -1;
+      s.numPositions > 0 ? s.positionSeq[static_cast<std::size_t>((s.numPositions - 1) % kExchangeHistory)]
+                         : -1;
   if (s.numPositions > 0 && seq == newest) return Verdict::Duplicate;
   if (s.numPositions > 0 && seq < newest) return Verdict::OutOfOrder;
   pos.agent_id = id;

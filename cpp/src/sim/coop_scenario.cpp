@@ -192,7 +192,10 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   // study's sweep, --latency), the slots grow so that a proposal packet is heard before the next speaker.
   coop::LinkParams& lm = cfg_.link_model;
   if (overrides && lm.tdma && lm.rate_hz > 0.0) {
-    const int bytes = coop::compactSize(coop::CompactLayout{}, cfg_.policy.kind, true, false, false);
+    // the larger of a proposal packet and a low-rate one carrying the object estimate alone
+    const coop::CompactLayout layout;
+    const int bytes = std::max(coop::compactSize(layout, cfg_.policy.kind, true, false, false),
+                               coop::compactSize(layout, cfg_.policy.kind, false, false, true));
     const double need = coop::airTime(lm, bytes) + lm.latency_s + lm.jitter_s;
     if (1.0 / lm.rate_hz < need) lm.rate_hz = 1.0 / (1.01 * need);
   }
@@ -213,8 +216,8 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   double interval = cfg_.dt;
   const coop::LinkParams& lp = cfg_.link_model;
   const bool modelLink = cfg_.link != "memq";
-  const bool delayed =
-      modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 || lp.bitrate_bps > 0.0);
+  const bool delayed = modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 ||
+                                     lp.bitrate_bps > 0.0);
   // Delayed: one compact packet per transmission (compact.hpp), at most what the link carries in one
   // window: a TDMA slot minus latency and jitter (the packet must be heard before the next speaker), or
   // the rate period, at the bit rate.
@@ -239,7 +242,8 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
       throw std::invalid_argument(where + "link: a delay of " + std::to_string(agreementDelay_) +
                                   " cycles exceeds " + std::to_string(coop::kMaxAgreementDelay));
     const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
-    interval = lp.tdma ? static_cast<double>(N) / lp.rate_hz : static_cast<double>(sch.period_cycles) * cfg_.dt;
+    interval =
+        lp.tdma ? static_cast<double>(N) / lp.rate_hz : static_cast<double>(sch.period_cycles) * cfg_.dt;
   }
   if (delayed) {
     const double oldest = static_cast<double>(agreementDelay_) * cfg_.dt + interval;
@@ -475,7 +479,8 @@ Status CoopScenario::step() noexcept {
     const uint64_t sent = l.counters().sent;
     if (!ok(a.sendScale(l, t)) || l.counters().sent == sent) continue;
     if (a.config().compact) {
-      logMessage(a.exchange().packetChannel().c_str(), a.exchange().packetBytes(), a.exchange().packetSize(), t);
+      logMessage(a.exchange().packetChannel().c_str(), a.exchange().packetBytes(), a.exchange().packetSize(),
+                 t);
       continue;
     }
     // Delayed exchange: the proposal went out in this step as well.
@@ -591,8 +596,10 @@ void CoopScenario::record(Status s) noexcept {
           met_.max_estimate_drift_m, (c.object_pose.translation() - cj.object_pose.translation()).norm());
       met_.max_estimate_drift_rad = std::max(
           met_.max_estimate_drift_rad, versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm());
-      met_.final_estimate_disagreement_m = (c.object_pose.translation() - cj.object_pose.translation()).norm();
-      met_.final_estimate_disagreement_rad = versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm();
+      met_.final_estimate_disagreement_m =
+          (c.object_pose.translation() - cj.object_pose.translation()).norm();
+      met_.final_estimate_disagreement_rad =
+          versorLemma(c.object_pose.linear(), cj.object_pose.linear()).norm();
       Vector3& stretch = stretch_[static_cast<std::size_t>(i * N + j)];
       stretch += (c.realised_twist.head<3>() - cj.realised_twist.head<3>()) * cfg_.dt;
       met_.max_object_stretch_m = std::max(met_.max_object_stretch_m, stretch.norm());
@@ -670,8 +677,8 @@ void CoopScenario::finishMetrics() noexcept {
     am.final_orientation_error_rad = r.orientation_error.col(last).norm();
     // Position bias only: the true object has the own estimate's orientation.
     am.true_final_position_error_m = (goal_.translation() - r.true_object_position.col(last)).norm();
-    am.true_final_orientation_error_rad = versorLemma(agents_[ui]->last().own_object_pose.linear(),
-                                                      goal_.linear()).norm();
+    am.true_final_orientation_error_rad =
+        versorLemma(agents_[ui]->last().own_object_pose.linear(), goal_.linear()).norm();
     am.time_in_hold_s = static_cast<double>(holdCycles_[ui]) * cfg_.dt;
     am.bytes_sent = static_cast<int64_t>(links_[ui]->counters().bytes_sent);
     const int above = lastAbove1cm_[ui];

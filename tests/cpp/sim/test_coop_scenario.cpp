@@ -262,10 +262,11 @@ TEST(CoopScenario, SharedEstimateRemovesTheNavigationDisagreement) {
   a.run();
   b.run();
   const ScenarioMetrics &ma = a.metrics(), &mb = b.metrics();
-  std::printf("[shared estimate] final errors %.3g / %.3g mm, disagreement %.3g mm; alone %.3g / %.3g mm, %.3g mm\n",
-              ma.agent[0].final_position_error_m * 1e3, ma.agent[1].final_position_error_m * 1e3,
-              ma.final_estimate_disagreement_m * 1e3, mb.agent[0].final_position_error_m * 1e3,
-              mb.agent[1].final_position_error_m * 1e3, mb.final_estimate_disagreement_m * 1e3);
+  std::printf(
+      "[shared estimate] final errors %.3g / %.3g mm, disagreement %.3g mm; alone %.3g / %.3g mm, %.3g mm\n",
+      ma.agent[0].final_position_error_m * 1e3, ma.agent[1].final_position_error_m * 1e3,
+      ma.final_estimate_disagreement_m * 1e3, mb.agent[0].final_position_error_m * 1e3,
+      mb.agent[1].final_position_error_m * 1e3, mb.final_estimate_disagreement_m * 1e3);
   for (int i = 0; i < 2; ++i) {
     EXPECT_LE(ma.agent[static_cast<std::size_t>(i)].final_position_error_m, 0.5e-3);
     EXPECT_LE(ma.agent[static_cast<std::size_t>(i)].final_orientation_error_rad, 0.5e-3);
@@ -297,11 +298,12 @@ TEST(CoopScenario, DelayedExchangeAgreesInEveryCycle) {
   b.run();
   const ScenarioMetrics &ma = a.metrics(), &mb = b.metrics();
   for (const auto* m : {&ma, &mb})
-    std::printf("[delay 0.5 s] %s: final %.3g / %.3g mm, stretch %.3g mm, hold %.3g s, 1 cm at %.2f s, speed "
-                "ratio %.3f\n",
-                m == &ma ? "held" : "predicted", m->agent[0].final_position_error_m * 1e3,
-                m->agent[1].final_position_error_m * 1e3, m->max_object_stretch_m * 1e3, m->agent[0].time_in_hold_s,
-                m->agent[0].time_to_1cm_s, m->agent[0].speed_ratio);
+    std::printf(
+        "[delay 0.5 s] %s: final %.3g / %.3g mm, stretch %.3g mm, hold %.3g s, 1 cm at %.2f s, speed "
+        "ratio %.3f\n",
+        m == &ma ? "held" : "predicted", m->agent[0].final_position_error_m * 1e3,
+        m->agent[1].final_position_error_m * 1e3, m->max_object_stretch_m * 1e3, m->agent[0].time_in_hold_s,
+        m->agent[0].time_to_1cm_s, m->agent[0].speed_ratio);
   EXPECT_EQ(ma.failed_cycles, 0);
   EXPECT_LE(ma.max_object_twist_mismatch, 1e-9);
   EXPECT_LE(ma.max_object_stretch_m, 1e-9);
@@ -483,12 +485,13 @@ TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
       EXPECT_EQ(s.agent(i).exchange().counters().rejected(), 0u) << name;
     }
     const ScenarioMetrics& x = m[name];
-    std::printf("[%s] final %.3g / %.3g mm, %.3g mrad, disagreement %.3g mm, stretch %.3g mm, hold %.3g s, "
-                "bytes %lld\n",
-                name.c_str(), x.agent[0].final_position_error_m * 1e3, x.agent[1].final_position_error_m * 1e3,
-                x.agent[0].final_orientation_error_rad * 1e3, x.final_estimate_disagreement_m * 1e3,
-                x.max_object_stretch_m * 1e3, x.agent[0].time_in_hold_s,
-                static_cast<long long>(x.agent[0].bytes_sent));
+    std::printf(
+        "[%s] final %.3g / %.3g mm, %.3g mrad, disagreement %.3g mm, stretch %.3g mm, hold %.3g s, "
+        "bytes %lld\n",
+        name.c_str(), x.agent[0].final_position_error_m * 1e3, x.agent[1].final_position_error_m * 1e3,
+        x.agent[0].final_orientation_error_rad * 1e3, x.final_estimate_disagreement_m * 1e3,
+        x.max_object_stretch_m * 1e3, x.agent[0].time_in_hold_s,
+        static_cast<long long>(x.agent[0].bytes_sent));
     EXPECT_EQ(rejectedByLink[name], 0u) << name;
     EXPECT_EQ(x.failed_cycles, 0) << name;
   }

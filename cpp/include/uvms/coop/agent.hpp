@@ -145,8 +145,8 @@ struct AgentConfig {
   int max_packet_bytes = 0;
   int low_rate_every = 4;
   // ---- shared object estimate ----
-  double estimate_period = 0.0;          // s between two estimate messages of this agent; 0: not shared
-  double estimate_time_constant = 2.0;   // s: first-order convergence of the correction
+  double estimate_period = 0.0;         // s between two estimate messages of this agent; 0: not shared
+  double estimate_time_constant = 2.0;  // s: first-order convergence of the correction
 };
 // Agreement delay bounds [cycles]: of the synchronous-order exchange (proposal before coordinate(), kept
 // every cycle) and of the delayed exchange over a slow link (20 s at 100 Hz).
@@ -161,21 +161,21 @@ struct AgentCycle {
   Vector6 xref = Vector6::Zero();   // desired object twist of the object task (this agent)
   Vector6 xstar = Vector6::Zero();  // own proposal xdot_i* (the law's)
   double mu = 1.0;
-  Matrix6 H = Matrix6::Identity();              // admissible subspace (projected policy; else I)
-  Vector6 xc = Vector6::Zero();                 // common object twist (own half)
-  int agents_combined = 0;                      // proposals in the combination (self included)
-  int partners_fresh = 0;                       // partners whose proposal of combined_slot had arrived
-  double own_scale = 1.0, scale = 1.0;          // s_i and the common s
-  Vector qdot;                                  // commanded joint velocities (s applied)
-  Vector6 v = Vector6::Zero();                  // commanded vehicle body twist (s applied)
-  Vector ydot;                                  // [qdot; v]
-  Vector6 realised_twist = Vector6::Zero();     // J qdot + S v of the command (= s xdot_c)
-  Isometry object_pose = Isometry::Identity();  // the estimate the agent steers: C wTo_own
+  Matrix6 H = Matrix6::Identity();                  // admissible subspace (projected policy; else I)
+  Vector6 xc = Vector6::Zero();                     // common object twist (own half)
+  int agents_combined = 0;                          // proposals in the combination (self included)
+  int partners_fresh = 0;                           // partners whose proposal of combined_slot had arrived
+  double own_scale = 1.0, scale = 1.0;              // s_i and the common s
+  Vector qdot;                                      // commanded joint velocities (s applied)
+  Vector6 v = Vector6::Zero();                      // commanded vehicle body twist (s applied)
+  Vector ydot;                                      // [qdot; v]
+  Vector6 realised_twist = Vector6::Zero();         // J qdot + S v of the command (= s xdot_c)
+  Isometry object_pose = Isometry::Identity();      // the estimate the agent steers: C wTo_own
   Isometry own_object_pose = Isometry::Identity();  // own estimate wTo_own = wTt tTo (navigation + FK)
   Vector6 estimate_correction = Vector6::Zero();    // C as [translation; rotation vector] (world)
   int estimates_shared = 0;                         // partner estimates in the correction's target
-  int32_t slot = -1;                            // the cycle's slot number
-  int32_t combined_slot = -1;                   // slot whose proposals made xc (slot - agreement_delay)
+  int32_t slot = -1;                                // the cycle's slot number
+  int32_t combined_slot = -1;                       // slot whose proposals made xc (slot - agreement_delay)
   CoopMode mode = CoopMode::Cooperating;
   double fade = 1.0;          // cooperation factor c in [0, 1] applied to the output
   int silent_partner = -1;    // id of the partner that caused the fade (-1: none)

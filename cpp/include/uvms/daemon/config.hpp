@@ -106,7 +106,7 @@ struct CooperationConfig {
   int agreement_delay = 1;
   double position_period_s = 1.0;
   double position_timeout_s = 5.0;
-  double estimate_period_s = 1.0;         // shared object estimate (coop/agent.hpp); 0: not shared
+  double estimate_period_s = 1.0;  // shared object estimate (coop/agent.hpp); 0: not shared
   double estimate_time_constant_s = 2.0;
 };
 

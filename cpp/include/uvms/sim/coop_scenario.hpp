@@ -149,16 +149,16 @@ struct ScenarioMetrics {
   // object twist each agent's command realises: the relative displacement of the grasp frames that the
   // commands demand from the rigid object (what would separate the grasps if the object gave way).
   double max_object_stretch_m = 0.0;
-  double min_vehicle_distance_m = 1e300;   // min over steps and pairs of vehicle origin distances
-  double vvd_min_distance_m = 0.0;         // d_m of the vehicle-distance task (0.6 d(0) of the closest pair)
-  double max_tilt_after_2s_rad = 0.0;      // over agents
-  double min_joint_margin_rad = 1e300;     // min over agents, joints and steps to the URDF limits
-  double max_ydot_step = 0.0;              // max over agents and steps |ydot_k+1 - ydot_k|
-  double max_xc_step = 0.0;                // max over steps |xdot_c,k+1 - xdot_c,k| (agent 0)
-  double max_halves_mismatch = 0.0;        // projected policy: max |xt_i - xt_j| of the agents' halves
-  double min_scale = 1.0;                  // smallest common scale factor applied
-  int failed_cycles = 0;                   // cycles in which some agent returned an error
-  std::vector<AgentMetrics> agent;         // per agent, in scenario order
+  double min_vehicle_distance_m = 1e300;  // min over steps and pairs of vehicle origin distances
+  double vvd_min_distance_m = 0.0;        // d_m of the vehicle-distance task (0.6 d(0) of the closest pair)
+  double max_tilt_after_2s_rad = 0.0;     // over agents
+  double min_joint_margin_rad = 1e300;    // min over agents, joints and steps to the URDF limits
+  double max_ydot_step = 0.0;             // max over agents and steps |ydot_k+1 - ydot_k|
+  double max_xc_step = 0.0;               // max over steps |xdot_c,k+1 - xdot_c,k| (agent 0)
+  double max_halves_mismatch = 0.0;       // projected policy: max |xt_i - xt_j| of the agents' halves
+  double min_scale = 1.0;                 // smallest common scale factor applied
+  int failed_cycles = 0;                  // cycles in which some agent returned an error
+  std::vector<AgentMetrics> agent;        // per agent, in scenario order
 };
 
 struct ScenarioOptions {
