@@ -10,21 +10,14 @@
 #include <vector>
 
 #include "support/alloc_counter.hpp"
+#include "support/hex.hpp"
 #include "uvms/crypto/hmac.hpp"
 
 using namespace uvms::crypto;
 
 namespace {
 
-std::string hex(const std::uint8_t* p, std::size_t n) {
-  static const char* d = "0123456789abcdef";
-  std::string s;
-  for (std::size_t i = 0; i < n; ++i) {
-    s += d[p[i] >> 4];
-    s += d[p[i] & 15];
-  }
-  return s;
-}
+using uvms::testing::hex;
 
 std::string macHex(const KeyBytes& key, const std::string& data) {
   std::uint8_t out[kSha256Bytes];

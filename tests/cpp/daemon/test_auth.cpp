@@ -12,6 +12,7 @@
 #include <uvms_msgs/supervisor_command_t.hpp>
 #include <vector>
 
+#include "support/hex.hpp"
 #include "support/temp_path.hpp"
 #include "uvms/daemon/auth.hpp"
 
@@ -19,15 +20,7 @@ using namespace uvms::daemon;
 
 namespace {
 
-std::string hex(const std::uint8_t* p, std::size_t n) {
-  static const char* d = "0123456789abcdef";
-  std::string s;
-  for (std::size_t i = 0; i < n; ++i) {
-    s += d[p[i] >> 4];
-    s += d[p[i] & 15];
-  }
-  return s;
-}
+using uvms::testing::hex;
 
 std::string hmacHex(const std::vector<std::uint8_t>& key, const std::string& data) {
   std::uint8_t mac[32];
