@@ -438,14 +438,18 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
   if (!fits(prop, pos, est)) {
     const bool lowRate =
         (wantPos || wantEst) && packetsSent_ % cfg_.low_rate_every == cfg_.low_rate_every - 1;
-    if (lowRate) {  // the estimate first (the team's agreement), then the position if it fits too
+    if (lowRate) {  // both if they fit together, else the one sent longer ago (the position for the
+                    // partners' vehicle-distance task, the estimate for the team's agreement)
       prop = false;
-      est = wantEst && fits(false, false, true);
-      pos = wantPos && fits(false, true, est);
+      if (!fits(false, pos, est)) {
+        const bool positionFirst = wantPos && (!wantEst || lastPositionSlot_ <= lastEstimateSlot_);
+        pos = positionFirst && fits(false, true, false);
+        est = !positionFirst && wantEst && fits(false, false, true);
+      }
       if (!pos && !est) prop = true;  // neither fits alone: the proposal as usual
-    } else {
-      est = wantEst && fits(true, false, true);
-      pos = wantPos && fits(true, true, est);
+    } else {  // the position first (the partners' vehicle-distance task), then the estimate
+      pos = wantPos && fits(true, true, false);
+      est = wantEst && fits(true, pos, true);
     }
   }
   CompactPacket& pk = packet_;

@@ -494,6 +494,16 @@ TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
         static_cast<long long>(x.agent[0].bytes_sent));
     EXPECT_EQ(rejectedByLink[name], 0u) << name;
     EXPECT_EQ(x.failed_cycles, 0) << name;
+    // The partners' positions reach the vehicle-distance task on every link (d_m latched). Over the
+    // acoustic link the task's reaction reaches the common velocity seconds late and slowed with it, and
+    // the vehicles come closer than d_m (README "Cooperation over a real link"): they still stay apart.
+    EXPECT_GT(x.vvd_min_distance_m, 0.5) << name;
+    if (name.rfind("acoustic", 0) != 0)
+      EXPECT_GE(x.min_vehicle_distance_m, x.vvd_min_distance_m - 0.05) << name;
+    else
+      EXPECT_GE(x.min_vehicle_distance_m, 1.0) << name;
+    std::printf("[%s] min vehicle distance %.3f m, d_m %.3f m\n", name.c_str(), x.min_vehicle_distance_m,
+                x.vvd_min_distance_m);
   }
   for (const char* name : {"ideal", "tether"}) {
     for (const AgentMetrics& a : m[name].agent) {

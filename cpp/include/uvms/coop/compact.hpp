@@ -63,7 +63,10 @@ struct CompactLayout {
   FixedField mu{1e-3, 8.0, 16};       // mu0 (policy.hpp default) .. 8: 1.2e-4
   FixedField scale{0.0, 1.0, 12};     // output scale factor, [0, 1]: 2.4e-4 (0 and 1 exact)
   FixedField h{-1.0, 1.0, 12};        // entries of H (eigenvalues in [0, 1], so |entries| <= 1): 4.9e-4
-  FixedField position{-1000.0, 1000.0, 24};           // m, vehicle position: 0.12 mm
+  // m, vehicle position: 0.12 mm (16 bits, 3 cm, would let a proposal packet carry it within a 28-byte
+  // acoustic slot, but the partners extrapolate positions from their last two, and 3 cm steps a cycle
+  // apart are metres per second: measured 22 mm of object stretch instead of 0.9 mm at 20 % loss)
+  FixedField position{-1000.0, 1000.0, 24};
   FixedField estimate_position{-1000.0, 1000.0, 24};  // m, object position estimate: 0.12 mm
   FixedField estimate_rotation{-3.141592653589793, 3.141592653589793,
                                17};         // rad, rotation vector: 0.048 mrad
