@@ -16,6 +16,7 @@ loop:
 
 clock:
   mode: lockstep                    # HIL: time from the simulator (uvms.hil.runner)
+  # max_tick_step_s: 1.0            # a tick further ahead of the daemon's time is refused (tick_too_far)
 
 lcm:
   url: "udpm://239.255.76.67:7667?ttl=0"

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "python"))
 
 from uvms import auth  # noqa: E402
 from uvms.hil.runner import HilKeys, HilRunner  # noqa: E402
-from uvms_msgs import fault_report_t, supervisor_command_t  # noqa: E402
+from uvms_msgs import fault_report_t, lockstep_t, supervisor_command_t  # noqa: E402
 
 RESULTS: list[tuple[str, bool, str]] = []
 
@@ -1050,20 +1050,24 @@ def goal_in_use(r: HilRunner, goal: np.ndarray, tol_m: float = 0.05) -> bool:
     return float(np.linalg.norm(np.asarray(r.state.goal_position_error) - truth)) <= tol_m
 
 
-def attack(r: HilRunner, data: bytes, seconds: float = 0.5) -> tuple[set[str], dict[str, int]]:
-    """Publish `data` on the supervisor channel with the runner's own supervisor paused; the modes seen
-    and the change of every security counter."""
+def attack(
+    r: HilRunner, data: bytes, seconds: float = 0.5, channel: str = "supervisor"
+) -> tuple[set[str], dict[str, int]]:
+    """Publish `data` on a channel of the runner (default the supervisor's) with the runner's own
+    supervisor paused; the modes seen and the change of every security counter."""
     names = (
         "auth_bad_tag",
         "auth_replayed",
         "auth_unauthorised",
         "goals_rejected",
         "malformed",
+        "implausible",
+        "tick_too_far",
         "lcm_rejected",
     )
     before = {k: getattr(r.status, k) for k in names}
     r.supervisor_enabled = False
-    r.lc.publish(r.ch["supervisor"], data)
+    r.lc.publish(r.ch[channel], data)
     modes = set()
     for _ in range(int(round(seconds / r.dt))):
         r.step()
@@ -1191,6 +1195,35 @@ def test_attack_truncated_trailer(r: HilRunner, args) -> str:
     return f"bad_tag={total['auth_bad_tag']}"
 
 
+def test_attack_lockstep_future(r: HilRunner, args) -> str:
+    """A lockstep tick 10^6 s ahead: unsigned it stops at the tag; signed with the clock's own key it is
+    refused as implausible (clock.max_tick_step_s), and the daemon keeps following the real ticks."""
+
+    def far_tick() -> bytes:
+        tick = lockstep_t()
+        tick.seq = r.seq + 1  # the clock's next one: the real tick that follows has the same number
+        tick.agent_id = r.agent_id
+        tick.t = r.clock.t + 1e6
+        tick.utime = int(tick.t * 1e6)
+        return tick.encode()
+
+    to_run(r)
+    modes, d1 = attack(r, far_tick(), channel="clock")
+    expect(modes == {"RUN"} and d1["auth_bad_tag"] == 1, f"unsigned tick: modes {modes}, counters {d1}")
+    modes, d2 = attack(r, r.sign(r.clock_id, r.ch["clock"], far_tick()), channel="clock")
+    expect(
+        modes == {"RUN"} and d2["tick_too_far"] == 1 and d2["implausible"] == 1 and d2["lcm_rejected"] == 1,
+        f"signed far tick: modes {modes}, counters {d2}, last_rejection {r.status.last_rejection!r}",
+    )
+    expect("ahead of the clock" in r.status.last_rejection, f"last_rejection '{r.status.last_rejection}'")
+    # attack() stepped the clock 0.5 s after each tick: every real tick was acknowledged, and the
+    # daemon's time is the clock's.
+    expect(abs(r.status.t - r.clock.t) < 1.5 * r.dt, f"daemon t {r.status.t} against clock {r.clock.t}")
+    expect(goal_in_use(r, _mission_goal(r)), "goal changed")
+    authenticated(r)
+    return f"bad_tag={d1['auth_bad_tag']} tick_too_far={d2['tick_too_far']} daemon_t={r.status.t:.2f}"
+
+
 NO_DAEMON = {
     "attack_unsigned_shutdown",
     "demo",
@@ -1229,6 +1262,7 @@ TESTS = {
     "attack_vehicle_key": test_attack_vehicle_key,
     "attack_wrong_tag": test_attack_wrong_tag,
     "attack_truncated_trailer": test_attack_truncated_trailer,
+    "attack_lockstep_future": test_attack_lockstep_future,
     "daemon_killed": test_daemon_killed,
     "nav_jump": test_nav_jump,
     "nav_old": test_nav_old,

@@ -416,8 +416,10 @@ DaemonConfig parse(ConfigMap root, const std::string& base_dir) {
   }
   if (root.has("clock")) {
     ConfigMap n = root.child("clock");
-    n.checkKeys({"mode"});
+    n.checkKeys({"mode", "max_tick_step_s"});
     const std::string m = nonEmpty(n, "mode", "monotonic");
+    c.max_tick_step_s = positive(n, "max_tick_step_s", c.max_tick_step_s);
+    if (c.max_tick_step_s > 60.0) n.fail("max_tick_step_s", "must be at most 60 s");
     if (m == "lockstep")
       c.lockstep = true;
     else if (m == "utc")

@@ -121,6 +121,10 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   allocation_ = std::make_unique<vehicle::AllocationModel>(actuation_.layout);
   hardware_ = std::make_unique<CanopenHardware>(cfg_, ctl.model(), actuation_.layout, opt_.bus_override);
   if (cfg_.lockstep) {
+    std::fprintf(stderr,
+                 "uvmsd: lockstep clock: time advances only with the simulator's ticks on %s; for "
+                 "hardware-in-the-loop tests, never on a vehicle (clock.mode monotonic or utc)\n",
+                 cfg_.lcm.channels.clock.c_str());
     auto c = std::make_unique<LockstepClock>();
     lockstep_ = c.get();
     clock_ = std::move(c);

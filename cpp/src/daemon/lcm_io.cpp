@@ -400,6 +400,15 @@ void LcmIo::dispatch(const std::string& channel, const void* data, std::size_t s
     if (!detail::decodeGuarded(m, "lockstep_t", data, size, why)) return reject(channel, why.c_str());
     if (!std::isfinite(m.t) || m.t < last_tick_t_ || m.seq <= last_tick_seq_)
       return reject(channel, "lockstep tick out of order");
+    if (m.t - lockstep_->now() > cfg_.max_tick_step_s) {
+      counters_.tick_too_far.fetch_add(1);
+      counters_.implausible.fetch_add(1);
+      char why_tick[128];
+      std::snprintf(why_tick, sizeof why_tick,
+                    "lockstep tick %.3g s ahead of the clock (clock.max_tick_step_s %.3g s)",
+                    m.t - lockstep_->now(), cfg_.max_tick_step_s);
+      return reject(channel, why_tick);
+    }
     LockstepAck tick;
     tick.seq = m.seq;
     tick.t = m.t;
@@ -611,6 +620,7 @@ void LcmIo::publishStatus(const CycleSample& s) {
   m.nav_too_old = counters_.nav_too_old.load();
   m.nav_from_future = counters_.nav_from_future.load();
   m.nav_jump = counters_.nav_jump.load();
+  m.tick_too_far = counters_.tick_too_far.load();
   // Exchange messages are validated by the agent in the control thread: its count comes with the sample.
   m.exchange_out_of_bounds = std::int64_t(s.exchange_out_of_bounds);
   m.implausible = counters_.implausible.load() + m.exchange_out_of_bounds;

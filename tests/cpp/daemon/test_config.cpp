@@ -182,6 +182,10 @@ TEST(DaemonConfig, ErrorsNameKeyAndProblem) {
   expectError("rate_hz: 100", "rate_hz: 100\n  rate: 5", "loop.rate", "unknown key");
   expectError("agent_id: 0", "agent_id: 0\nfoo: 1", "foo", "unknown key");
   expectError("mode: monotonic", "mode: sundial", "clock.mode", "must be 'monotonic', 'utc' or 'lockstep'");
+  expectError("mode: monotonic", "mode: lockstep\n  max_tick_step_s: 0", "clock.max_tick_step_s",
+              "must be > 0");
+  expectError("mode: monotonic", "mode: lockstep\n  max_tick_step_s: 3600", "clock.max_tick_step_s",
+              "at most 60 s");
   expectError("priority: 80", "priority: 120", "loop.realtime.priority", "must be in [1, 99]");
   expectError("sched_fifo: true", "sched_fifo: maybe", "loop.realtime.sched_fifo", "true or false");
   expectError("mission: mission_single.yaml", "mission: nowhere.yaml", "mission", "cannot open");

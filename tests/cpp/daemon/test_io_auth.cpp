@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 #include <uvms_msgs/daemon_status_t.hpp>
+#include <uvms_msgs/lockstep_t.hpp>
 #include <uvms_msgs/supervisor_command_t.hpp>
 #include <uvms_msgs/vehicle_state_t.hpp>
 #include <vector>
@@ -203,4 +204,49 @@ TEST(IoAuthExchange, PartnerMessagesPassOwnEchoesDropOthersAreRefused) {
   EXPECT_FALSE(io->exchange_in.pop(r));
   EXPECT_EQ(lcm.counters().auth_unauthorised.load(), 1);
   EXPECT_EQ(lcm.counters().rejected.load(), 1);  // the stranger only
+}
+
+// A lockstep tick signed by the clock but far ahead of the daemon's time is refused with its reason
+// (one such tick would have the control thread run every cycle up to it at once); the clock's next real
+// tick is then taken as if nothing had happened.
+TEST(IoAuthLockstep, TickTooFarAheadIsRefusedAndTheNextRealTickTaken) {
+  control::Controller ctl(kConfig + "/mission_single.yaml");
+  auto io = std::make_unique<Handoff>();
+  DaemonConfig cfg = loadDaemonConfig(kConfig + "/uvmsd_single.yaml");
+  cfg.lcm.url = "memq://";
+  cfg.max_tick_step_s = 1.0;
+  std::map<std::uint32_t, KeyBytes> k = keys();
+  k[kClockId] = KeyBytes(32, 7);
+  MessageAuth own(k, 0, 1), clock_auth(k, kClockId, 1);
+  ManualClock clock;
+  LockstepClock lockstep;
+  LcmIo lcm(cfg, *io, clock, &lockstep, ctl, LoopInfo{}, &own);
+  auto tick = [&](std::int64_t seq, double t) {
+    uvms_msgs::lockstep_t m{};
+    m.seq = seq;
+    m.agent_id = 0;
+    m.t = t;
+    m.utime = std::int64_t(t * 1e6);
+    std::vector<std::uint8_t> raw(std::size_t(m.getEncodedSize())), b;
+    m.encode(raw.data(), 0, int(raw.size()));
+    clock_auth.sign(cfg.lcm.channels.clock, raw.data(), raw.size(), b);
+    lcm.handleRaw(cfg.lcm.channels.clock, b.data(), b.size());
+  };
+  tick(1, 0.01);
+  EXPECT_DOUBLE_EQ(lockstep.now(), 0.01);
+  tick(2, 0.01 + 1e6);  // authentic, implausible
+  EXPECT_DOUBLE_EQ(lockstep.now(), 0.01);
+  EXPECT_EQ(lcm.counters().tick_too_far.load(), 1);
+  EXPECT_EQ(lcm.counters().implausible.load(), 1);
+  EXPECT_EQ(lcm.counters().rejected.load(), 1);
+  tick(2, 0.02);  // the real tick with the same lockstep seq: the refusal left no trace
+  EXPECT_DOUBLE_EQ(lockstep.now(), 0.02);
+  tick(3, 0.52);  // within the bound: taken (a simulator may step by more than one cycle)
+  EXPECT_DOUBLE_EQ(lockstep.now(), 0.52);
+  EXPECT_EQ(lcm.counters().ticks.load(), 3);
+  EXPECT_EQ(lcm.counters().rejected.load(), 1);
+  LockstepAck a;
+  int queued = 0;
+  while (lcm.ticks().pop(a)) ++queued;
+  EXPECT_EQ(queued, 3);
 }

@@ -47,6 +47,7 @@ struct IoCounters {
   std::atomic<std::int64_t> malformed{0}, goals_rejected{0};
   // plausibility of navigation (nav_plausibility.hpp); implausible = their sum
   std::atomic<std::int64_t> implausible{0}, nav_too_old{0}, nav_from_future{0}, nav_jump{0};
+  std::atomic<std::int64_t> tick_too_far{0};  // lockstep ticks beyond clock.max_tick_step_s (in implausible)
 };
 
 struct LoopInfo {  // static facts for daemon_status_t
