@@ -120,3 +120,7 @@ cooperation:                        # the kinematic layer is the cooperative age
   position_timeout_s: 5.0           # an older partner position is not used
   estimate_period_s: 1.0            # own object-pose estimate to the partners (shared estimate; 0: off)
   estimate_time_constant_s: 2.0     # convergence of the correction towards the team's mean estimate
+  # link:                           # over a slow link instead of LCM every cycle (README "Cooperation over a
+  #   profile: acoustic             #   real link"): the delayed exchange of signed compact packets timed for
+  #   url: "udpm://239.255.77.10:7668?ttl=0"   # this profile (replaces agreement_delay), on the modem's
+  #                                 #   LCM network (default lcm.url); any profile number may be overridden

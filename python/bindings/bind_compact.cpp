@@ -30,6 +30,17 @@ CompactLayout layoutWithTag(int tag_bytes) {
 
 void bindCompact(py::module_& m) {
   m.def(
+      "compact_header",
+      [](py::bytes data) {
+        const std::string b = data;
+        const auto* p = reinterpret_cast<const std::uint8_t*>(b.data());
+        const int n = static_cast<int>(b.size());
+        return py::make_tuple(compactSender(p, n), compactWireSlot(p, n));
+      },
+      py::arg("data"),
+      "(agent id, slot mod 2^16) that a compact packet's header claims, (-1, -1) for a packet too short or "
+      "of another version; not authenticated (the receiver's tag check is)");
+  m.def(
       "compact_size",
       [](const std::string& policy, bool proposal, bool position, bool estimate, int tag_bytes) {
         return compactSize(layoutWithTag(tag_bytes), parsePolicy(policy), proposal, position, estimate);

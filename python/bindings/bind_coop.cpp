@@ -52,6 +52,7 @@ py::dict countersDict(const ExchangeCounters& c) {
   d["held"] = c.held;
   d["missing"] = c.missing;
   d["scale_held"] = c.scale_held;
+  d["extrapolated"] = c.extrapolated;
   d["scale_missing"] = c.scale_missing;
   d["positions_accepted"] = c.positions_accepted;
   return d;

@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "uvms/coop/link_model.hpp"
+#include "uvms/coop/link_setup.hpp"
 
 namespace py = pybind11;
 
@@ -77,6 +78,22 @@ void bindLink(py::module_& m) {
         "names "
         "for an unknown one");
   m.def("link_profile_names", &linkProfileNames, "Names of the link profiles");
+  m.def(
+      "apply_link_overrides",
+      [](const LinkParams& p, double latency_s, double loss, double bitrate_bps, int64_t seed,
+         const std::string& policy) {
+        LinkOverrides o;
+        o.latency_s = latency_s;
+        o.loss = loss;
+        o.bitrate_bps = bitrate_bps;
+        o.seed = seed;
+        return applyOverrides(p, o, parsePolicy(policy), "");
+      },
+      py::arg("params"), py::arg("latency_s") = -1.0, py::arg("loss") = -1.0, py::arg("bitrate_bps") = -1.0,
+      py::arg("seed") = -1, py::arg("policy") = "weighted",
+      "The profile with command-line overrides applied as every agent and uvms-linkd apply them "
+      "(coop/link_setup.hpp: the burst kept valid, TDMA slots grown for a longer latency); negative: not "
+      "overridden");
   m.def("air_time", &airTime, py::arg("params"), py::arg("bytes"), "Air time [s] of a message of `bytes`");
 
   py::class_<ExchangeSchedule>(

@@ -641,9 +641,10 @@ def test_fleet(r: HilRunner, args) -> str:
     )
 
 
-def _coop_fleet(args, name: str, insecure: bool = False):
+def _coop_fleet(args, name: str, insecure: bool = False, link=None):
     """Two cooperating daemons (config/uvmsd_coop_hil.yaml: weighted policy, agreement delay 1) on the
-    shipped scenario (config/coop_2.yaml: goal (8, 5, 1) m, 30 deg about X), started to RUN."""
+    shipped scenario (config/coop_2.yaml: goal (8, 5, 1) m, 30 deg about X), started to RUN; with
+    `link` (LinkParams) their exchange goes through uvms-linkd."""
     from uvms.hil.fleet import HilFleet, fleet_scenario
 
     out = Path(args.out) / name if args.out else Path(f"/tmp/uvms_hil_{name}")
@@ -654,6 +655,7 @@ def _coop_fleet(args, name: str, insecure: bool = False):
         backend=args.backend,
         uvmsd=args.uvmsd,
         insecure=insecure or args.insecure,
+        link=link,
     )
     expect(f.cooperative, "uvmsd_coop_hil.yaml has no cooperation section")
     try:
@@ -744,6 +746,103 @@ def test_fleet_coop(r: HilRunner, args) -> str:
         + " max_safety_row_violation="
         + ",".join(f"{x:.3g}" for x in summ["max_safety_row_violation"].values())
     )
+
+
+def _fleet_over_link(args, profile: str, tol_m: float, tol_rad: float, after=None) -> tuple[dict, dict, bool]:
+    """The two-vehicle transport with the daemons' exchange through uvms-linkd over `profile`: the
+    summary, the bridge's counters and whether both own estimates came within tol_m / tol_rad.
+    after(fleet), if given, runs at the end (its result in summary["forged"])."""
+    from uvms._core import coop as _coop
+
+    link = _coop.link_profile(profile)
+    f, out = _coop_fleet(args, f"fleet_coop_{profile}", link=link)
+    try:
+        expect(f.bridge is not None and f.bridge.running, "uvms-linkd not running")
+        reached = f.run(args.mission_time, tol_m=tol_m, tol_rad=tol_rad)
+        summ = f.summary(tol_m, tol_rad)
+        for k, a in summ["agents"].items():
+            expect(a["cycle_allocations"] == 0, f"agent {k}: {a['cycle_allocations']} allocations in cycles")
+            expect(a["deadline_misses"] == 0, f"agent {k}: {a['deadline_misses']} deadline misses")
+        modes = {v.agent_id: v.status.coop_mode for v in f.vehicles}
+        if after is not None:
+            summ["auth_bad_tag_before_forgery"] = {v.agent_id: v.status.auth_bad_tag for v in f.vehicles}
+            summ["forged"] = after(f)
+    finally:
+        rc = f.stop()
+    expect(rc == {1: 0, 2: 0}, f"uvmsd exit status {rc}")
+    counters = f.clock.bridge_summaries[0]
+    summ["link_counters"] = counters
+    (out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
+    # The daemons kept the link's discipline (rate, TDMA slot, one packet per window): nothing refused but
+    # the forged packet, which the bridge takes for a second transmission from agent 1's modem (in its
+    # window: refused as already_sent; a window without agent 1's own would have carried it).
+    allowed = 1 if after is not None else 0
+    expect(
+        counters["rejected"] <= allowed and set(counters["rejections"]) <= {"already_sent"},
+        f"uvms-linkd refused {counters['rejections']}",
+    )
+    expect(counters["forwarded"] > 0 and counters["lost"] > 0, f"link counters {counters}")
+    expect(
+        counters["model"]["delivered"] + counters["model"]["lost"] == counters["model"]["copies"],
+        f"link model counters {counters['model']}",
+    )
+    summ["final_coop_modes"] = modes
+    return summ, counters, reached
+
+
+def _link_figures(summ: dict, counters: dict) -> str:
+    a1, a2 = summ["agents"]["1"], summ["agents"]["2"]
+    return (
+        f"final_error_mm={a1['final_position_error_m'] * 1e3:.3f},{a2['final_position_error_m'] * 1e3:.3f} "
+        f"final_error_mrad={a1['final_orientation_error_rad'] * 1e3:.3f},"
+        f"{a2['final_orientation_error_rad'] * 1e3:.3f} "
+        f"time_to_1cm_s={a1['time_to_1cm_s']},{a2['time_to_1cm_s']} "
+        f"sim_s={summ['sim_time_s']:.1f} forwarded={counters['forwarded']} lost={counters['lost']} "
+        f"bytes={counters['bytes']} modes={summ['final_coop_modes']}"
+    )
+
+
+def _forge_packet(f) -> dict[str, int]:
+    """A compact packet in agent 2's name with a wrong (zero) tag, published on agent 1's link network
+    as an intruder there would: agent 1 counts it in auth_bad_tag and keeps cooperating."""
+    import lcm as _lcm
+    from uvms._core import coop as _coop
+    from uvms.hil.link_bridge import link_url
+
+    v1 = f.vehicle(1)
+    before = v1.status.auth_bad_tag
+    slot = int(round(f.t / f.dt))
+    forged = _coop.compact_encode("weighted", 2, slot % 256, slot, xdot=[1.0, 0, 0, 0, 0, 0], mu=1e-3)
+    obj = v1.cfg["cooperation"].get("object", "OBJ")
+    _lcm.LCM(link_url(0)).publish(f"COOP_{obj}_PKT", forged)
+    for _ in range(10):
+        f.step()
+    return {"bad_tag": v1.status.auth_bad_tag - before, "mode": v1.status.coop_mode}
+
+
+def test_fleet_coop_tether(r: HilRunner, args) -> str:
+    """Two daemons through uvms-linkd over the tether profile (100 Hz, 10 ms, 1 % loss): both own
+    estimates within 0.5 mm / 0.5 mrad of the goal (the shared estimate), cooperating at the end; every
+    partner packet's tag verified, a forged one refused."""
+    summ, counters, reached = _fleet_over_link(args, "tether", 5e-4, 5e-4, after=_forge_packet)
+    expect(reached, f"not within 0.5 mm / 0.5 mrad: {_link_figures(summ, counters)}")
+    expect(set(summ["final_coop_modes"].values()) == {"cooperating"}, f"modes {summ['final_coop_modes']}")
+    forged = summ["forged"]
+    expect(forged == {"bad_tag": 1, "mode": "cooperating"}, f"forged packet: {forged}")
+    expect(summ["auth_bad_tag_before_forgery"] == {1: 0, 2: 0}, f"{summ['auth_bad_tag_before_forgery']}")
+    return _link_figures(summ, counters) + f" forged_bad_tag={forged['bad_tag']}"
+
+
+def test_fleet_coop_acoustic(r: HilRunner, args) -> str:
+    """Two daemons through uvms-linkd over the acoustic profile (TDMA 1-s slots, 0.5 s, 20 % loss in
+    bursts, 460 bit/s): both own estimates within 2 cm / 0.02 rad, or every daemon safe in the object
+    hold; none diverges."""
+    summ, counters, reached = _fleet_over_link(args, "acoustic", 0.02, 0.02)
+    safe = set(summ["final_coop_modes"].values()) <= {"holding_object", "fading_out"}
+    expect(reached or safe, f"neither within 2 cm nor safe: {_link_figures(summ, counters)}")
+    for k, a in summ["agents"].items():
+        expect(a["final_position_error_m"] < 10.0, f"agent {k} diverged: {a['final_position_error_m']} m")
+    return _link_figures(summ, counters) + f" reached={reached}"
 
 
 def test_fleet_coop_kill(r: HilRunner, args) -> str:
@@ -1233,6 +1332,8 @@ NO_DAEMON = {
     "fleet_coop",
     "fleet_coop_sim",
     "fleet_coop_kill",
+    "fleet_coop_tether",
+    "fleet_coop_acoustic",
     "exchange_bounds",
 }  # tests that start their own processes
 CONFIGS = {"dual_mission": "uvmsd_dual_hil.yaml"}  # daemon configuration per test (default uvmsd_hil.yaml)
@@ -1243,7 +1344,16 @@ HOST_KERNEL_ONLY = {"realtime_loop"}
 # vcan0/vcan1 in the guest); the cooperative mission runs on both buses (real SocketCAN for the paper's
 # headline), the rest of the fleet code is the same on both.
 # The whole-duration comparison with the simulation (7500 periods) runs on the userspace bus only.
-UDPMC_ONLY = {"fleet", "fleet_coop_kill", "fleet_coop_sim", "demo", "demo_kill", "exchange_bounds"}
+UDPMC_ONLY = {
+    "fleet",
+    "fleet_coop_kill",
+    "fleet_coop_sim",
+    "fleet_coop_tether",
+    "fleet_coop_acoustic",
+    "demo",
+    "demo_kill",
+    "exchange_bounds",
+}
 
 TESTS = {
     "mission": test_mission,
@@ -1274,6 +1384,8 @@ TESTS = {
     "demo": test_demo,
     "demo_kill": test_demo_kill,
     "fleet_coop_kill": test_fleet_coop_kill,
+    "fleet_coop_tether": test_fleet_coop_tether,
+    "fleet_coop_acoustic": test_fleet_coop_acoustic,
     "exchange_bounds": test_exchange_bounds,
 }
 

@@ -43,6 +43,8 @@ Status AgentLayer::command(double t, const UvmsState& state, VectorRef ydot) noe
   status_.fade = c.fade;
   status_.link_dropped = link_.counters().dropped_overflow + link_.counters().dropped_oversize;
   status_.exchange_out_of_bounds = agent_.exchange().counters().out_of_bounds;
+  status_.packet_bad_tag = agent_.exchange().counters().bad_tag;
+  status_.packet_replayed = agent_.exchange().counters().replayed;
   return s;
 }
 
@@ -52,6 +54,8 @@ void AgentLayer::idle(double t) noexcept {
   if (slot > last_slot_) agent_.exchange().setExpectedSlot(slot);
   (void)agent_.receive(link_, t);
   status_.exchange_out_of_bounds = agent_.exchange().counters().out_of_bounds;
+  status_.packet_bad_tag = agent_.exchange().counters().bad_tag;
+  status_.packet_replayed = agent_.exchange().counters().replayed;
 }
 
 void AgentLayer::setGoal(const Isometry& wTo_goal) noexcept {

@@ -378,6 +378,7 @@ Verdict Exchange::receivePacket(const uint8_t* data, int size) noexcept {
     const Verdict v = storeEstimate(s, id, seq, e);
     if (v != Verdict::Accepted) return v;
   }
+  s.newestPacketSeq = std::max(s.newestPacketSeq, seq);
   return Verdict::Accepted;
 }
 
@@ -714,9 +715,34 @@ int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfI
       continue;
     }
     if (!exact) ++counters_.held;
-    out[n++] = s->proposals[static_cast<std::size_t>(r)];
+    out[n] = s->proposals[static_cast<std::size_t>(r)];
+    if (cfg_.transmit_interval_slots > 0) extrapolateMissed(*s, r, seq, out[n]);
+    ++n;
   }
   return n;
+}
+
+void Exchange::extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p) noexcept {
+  const int32_t interval = cfg_.transmit_interval_slots;
+  const int32_t newest = s.proposalSeq[static_cast<std::size_t>(r)];
+  const int32_t heard = std::max(newest, s.newestPacketSeq);  // a packet without proposal: the sender held
+  if (heard > seq || seq - heard < interval) return;          // nothing missed (or a packet from ahead)
+  // The sender's last transmission <= seq that was not heard, counted in intervals from the newest heard.
+  const int32_t missedSlot = heard + ((seq - heard) / interval) * interval;
+  const int32_t horizon = std::min(missedSlot - newest, cfg_.extrapolate_intervals * interval);
+  // The slope of the newest two proposals, if they are at most two intervals apart (else: hold).
+  int64_t i2 = -1;
+  for (int64_t i = s.numProposals - 1; i >= std::max<int64_t>(0, s.numProposals - kExchangeHistory); --i)
+    if (s.proposalSeq[static_cast<std::size_t>(i % kExchangeHistory)] < newest) {
+      i2 = i;
+      break;
+    }
+  if (i2 < 0 || horizon <= 0) return;
+  const std::size_t r2 = static_cast<std::size_t>(i2 % kExchangeHistory);
+  const int32_t gap = newest - s.proposalSeq[r2];
+  if (gap <= 0 || gap > 2 * interval) return;
+  p.xdot += (p.xdot - s.proposals[r2].xdot) * (static_cast<double>(horizon) / static_cast<double>(gap));
+  ++counters_.extrapolated;
 }
 
 double Exchange::commonScale(int32_t seq, double ownScale) noexcept {

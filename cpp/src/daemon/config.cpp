@@ -5,12 +5,14 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 
 #include "uvms/coop/grasp.hpp"
+#include "uvms/coop/link_setup.hpp"
 #include "uvms/core/config_map.hpp"
 #include "uvms/daemon/auth.hpp"
 
@@ -100,12 +102,15 @@ void readLoop(ConfigMap& n, DaemonConfig& c) {
   }
 }
 
+void checkLcmUrl(const ConfigMap& n, const std::string& key, const std::string& url) {
+  if (url.find("://") == std::string::npos)
+    n.fail(key, "must be an LCM provider URL such as udpm://239.255.76.67:7667?ttl=0 (got '" + url + "')");
+}
+
 void readLcm(ConfigMap& n, LcmConfig& l) {
   n.checkKeys({"url", "status_rate_hz", "telemetry_rate_hz", "publish_tasks", "channels"});
   l.url = nonEmpty(n, "url", l.url);
-  if (l.url.find("://") == std::string::npos)
-    n.fail("url",
-           "must be an LCM provider URL such as udpm://239.255.76.67:7667?ttl=0 (got '" + l.url + "')");
+  checkLcmUrl(n, "url", l.url);
   l.status_rate_hz = positive(n, "status_rate_hz", 10.0);
   l.telemetry_rate_hz = nonNegative(n, "telemetry_rate_hz", 0.0);
   l.publish_tasks = n.getBool("publish_tasks", true);
@@ -223,11 +228,30 @@ void readCan(ConfigMap& can, CanConfig& k) {
                                                  " but a drive on " + bus + " has it");
 }
 
+// The exchange timing of a daemon on a link: its messages of cycle k cross the network (and the link
+// bridge) after the cycle, hence one transport cycle on top of the link's delay.
+coop::ExchangeTiming exchangeTimingOf(const DaemonConfig& c) {
+  const CooperationConfig& k = c.cooperation;
+  return coop::exchangeTiming(k.link, int(k.partners.size()) + 1, c.period(), k.policy.kind,
+                              k.estimate_period_s > 0.0, k.delay_tolerance_s, k.exchange_timeout_s,
+                              k.exchange_timeout_intervals, 1, c.source + ": cooperation.");
+}
+
+// This agent's place in the link's TDMA round and stagger: its rank among the team's ids (every daemon
+// and uvms-linkd order the team alike, by id).
+int teamIndexOf(const DaemonConfig& c) {
+  int index = 0;
+  for (int p : c.cooperation.partners)
+    if (p < c.agent_id) ++index;
+  return index;
+}
+
 // The vehicle as one agent of a cooperating team (config/uvmsd_coop.yaml documents every key).
 void readCooperation(ConfigMap& n, DaemonConfig& c) {
   n.checkKeys({"object", "law", "policy", "mu0", "mu_length_m", "output_scaling", "vehicle_velocity_max",
                "grasp_yaw_deg", "goal", "partners", "exchange_timeout_s", "fade_time_s", "agreement_delay",
-               "position_period_s", "position_timeout_s", "estimate_period_s", "estimate_time_constant_s"});
+               "position_period_s", "position_timeout_s", "estimate_period_s", "estimate_time_constant_s",
+               "link"});
   CooperationConfig& k = c.cooperation;
   k.enabled = true;
   k.object = nonEmpty(n, "object", k.object);
@@ -289,6 +313,26 @@ void readCooperation(ConfigMap& n, DaemonConfig& c) {
     n.fail("position_timeout_s", "must exceed position_period_s");
   k.estimate_period_s = nonNegative(n, "estimate_period_s", k.estimate_period_s);
   k.estimate_time_constant_s = positive(n, "estimate_time_constant_s", k.estimate_time_constant_s);
+  if (n.has("link")) {
+    ConfigMap l = n.child("link");
+    std::vector<std::string> keys(std::begin(coop::kLinkParamKeys), std::end(coop::kLinkParamKeys));
+    keys.insert(keys.end(), {"url", "delay_tolerance_s", "exchange_timeout_intervals"});
+    l.checkKeys(keys);
+    k.has_link = true;
+    k.link = coop::readLinkParams(l);
+    k.link_url = l.getString("url", "");
+    if (!k.link_url.empty()) checkLcmUrl(l, "url", k.link_url);
+    k.delay_tolerance_s = positive(l, "delay_tolerance_s", k.delay_tolerance_s);
+    k.exchange_timeout_intervals = positive(l, "exchange_timeout_intervals", k.exchange_timeout_intervals);
+    if (n.has("agreement_delay"))
+      n.fail("agreement_delay",
+             "not used with link: the link's profile sets the delay (coop/link_setup.hpp)");
+    try {
+      (void)exchangeTimingOf(c);
+    } catch (const std::invalid_argument& e) {
+      l.fail("profile", e.what());
+    }
+  }
 }
 
 void readCore(ConfigMap& root, DaemonConfig& c) {
@@ -475,7 +519,7 @@ DaemonConfig loadDaemonConfigString(const std::string& yaml, const std::string& 
   return fromDocument(loadYamlString(yaml, source), source, base_dir);
 }
 
-coop::AgentConfig agentConfig(const DaemonConfig& c) {
+coop::AgentConfig agentConfig(const DaemonConfig& c, const std::map<std::uint32_t, crypto::KeyBytes>* keys) {
   const CooperationConfig& k = c.cooperation;
   coop::AgentConfig a;
   a.mission_file = c.mission_file;
@@ -497,6 +541,34 @@ coop::AgentConfig agentConfig(const DaemonConfig& c) {
   a.position_timeout = k.position_timeout_s;
   a.estimate_period = k.estimate_period_s;
   a.estimate_time_constant = k.estimate_time_constant_s;
+  if (k.has_link) {
+    const coop::ExchangeTiming x = exchangeTimingOf(c);
+    const int count = int(k.partners.size()) + 1;
+    a.schedule = coop::scheduleFor(k.link, teamIndexOf(c), count, c.period());
+    a.agreement_delay = x.agreement_delay;
+    a.delayed_exchange = x.agreement_delay > 0 && x.delayed;
+    a.exchange_timeout = x.exchange_timeout;
+    if (x.delayed) {
+      // One signed compact packet per transmission: its 32-bit tag (compact_auth.hpp) takes the
+      // vehicles' keys from the key file; the LCM trailer is not added to it.
+      std::vector<int> team = k.partners;
+      team.push_back(c.agent_id);
+      for (int id : team) {
+        if (!keys) {
+          a.keys[std::uint32_t(id)] = crypto::KeyBytes(crypto::kMinKeyBytes, 0x5a);
+          continue;
+        }
+        const auto it = keys->find(std::uint32_t(id));
+        if (it == keys->end())
+          throw std::invalid_argument(c.security.key_file + ": no key for agent " + std::to_string(id) +
+                                      " (cooperation.link signs the compact packets with it)");
+        a.keys[std::uint32_t(id)] = it->second;
+      }
+      a.compact = true;
+      a.max_packet_bytes = x.max_packet_bytes;
+      a.stale_gain = x.stale_gain;
+    }
+  }
   return a;
 }
 

@@ -586,6 +586,8 @@ void DaemonCore::publish(double t) noexcept {
   s.coop_fade = ls.fade;
   s.exchange_dropped = ls.link_dropped;
   s.exchange_out_of_bounds = ls.exchange_out_of_bounds;
+  s.packet_bad_tag = ls.packet_bad_tag;
+  s.packet_replayed = ls.packet_replayed;
   if (!io_.cycles.push(s)) ++telemetry_dropped_;
 }
 

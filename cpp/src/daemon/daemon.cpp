@@ -109,7 +109,16 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
     throw std::invalid_argument(
         cfg_.source + ": clock.mode: --monotonic: cooperation needs the shared utc or lockstep clock");
   if (cfg_.cooperation.enabled) {
-    agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_));
+    std::map<std::uint32_t, crypto::KeyBytes> team_keys;
+    if (cfg_.cooperation.has_link) {
+      // The compact packets of a link carry their own tag: the team's keys, also with --insecure.
+      if (cfg_.security.key_file.empty())
+        throw std::invalid_argument(cfg_.source +
+                                    ": cooperation.link: the compact packets are signed with the keys of "
+                                    "security.key_file (needed also with --insecure)");
+      team_keys = loadKeyFile(cfg_.security.key_file);
+    }
+    agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_, &team_keys));
     exchange_link_ = std::make_unique<HandoffLink>(handoff_);
     layer_ = std::make_unique<coop::AgentLayer>(*agent_, *exchange_link_);
   } else {

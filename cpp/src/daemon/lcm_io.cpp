@@ -98,7 +98,15 @@ LcmIo::LcmIo(const DaemonConfig& config, Handoff& handoff, Clock& clock, Lockste
   for (const PartnerConfig& p : cfg_.partners) lcm_->subscribe(p.channel, &RawHandler::handle, h);
   if (cfg_.cooperation.enabled) {
     exchange_prefix_ = "COOP_" + cfg_.cooperation.object + "_";
-    lcm_->subscribe(exchange_prefix_ + ".*", &RawHandler::handle, h);
+    if (cfg_.cooperation.has_link) packet_channel_ = exchange_prefix_ + "PKT";
+    const std::string& url = cfg_.cooperation.link_url;
+    if (!url.empty() && url != cfg_.lcm.url) {
+      link_lcm_ = std::make_unique<lcm::LCM>(url);
+      if (!link_lcm_->good())
+        throw std::runtime_error(cfg_.source + ": cooperation.link.url: cannot open LCM provider '" + url +
+                                 "'");
+    }
+    (link_lcm_ ? *link_lcm_ : *lcm_).subscribe(exchange_prefix_ + ".*", &RawHandler::handle, h);
   }
   handler_ = h;
   for (int i = 0; i < controller_.numTasks(); ++i) {
@@ -139,15 +147,23 @@ void LcmIo::notify() noexcept {
 }
 
 void LcmIo::run() {
-  pollfd fds[2];
+  pollfd fds[3];
   fds[0].fd = lcm_->getFileno();
   fds[0].events = POLLIN;
   fds[1].fd = wake_fd_;
   fds[1].events = POLLIN;
+  fds[2].fd = link_lcm_ ? link_lcm_->getFileno() : -1;  // poll ignores a negative fd
+  fds[2].events = POLLIN;
   auto window_saved = std::chrono::steady_clock::now();
   while (running_.load()) {
-    fds[0].revents = fds[1].revents = 0;
-    const int n = ::poll(fds, 2, 50);
+    fds[0].revents = fds[1].revents = fds[2].revents = 0;
+    const int n = ::poll(fds, 3, 50);
+    // The link's messages first: in lockstep the bridge delivers a cycle's messages before it
+    // acknowledges the tick before that cycle, so they are in their socket when the tick is in ours.
+    if (n > 0 && (fds[2].revents & POLLIN)) {
+      while (link_lcm_->handleTimeout(0) > 0) {
+      }
+    }
     if (n > 0 && (fds[0].revents & POLLIN)) lcm_->handleTimeout(0);
     if (n > 0 && (fds[1].revents & POLLIN)) {
       std::uint64_t v;
@@ -255,9 +271,22 @@ void LcmIo::publishBytes(const std::string& channel, const void* data, std::size
   lcm_->publish(channel, signed_.data(), unsigned(signed_.size()));
 }
 
+void LcmIo::publishExchange(const ExchangeRecord& r) {
+  lcm::LCM& l = link_lcm_ ? *link_lcm_ : *lcm_;
+  if (!auth_ || (!packet_channel_.empty() && packet_channel_ == r.channel)) {
+    l.publish(r.channel, r.data, unsigned(r.size));
+    return;
+  }
+  auth_->sign(r.channel, r.data, std::size_t(r.size), signed_);
+  l.publish(r.channel, signed_.data(), unsigned(signed_.size()));
+}
+
 void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) noexcept {
   try {
-    if (auth_ && !authenticate(channel, data, size)) return;
+    // A compact packet carries its own tag, verified with the slot by the agent's exchange
+    // (compact_auth.hpp): it has no LCM trailer.
+    if (auth_ && !(isExchange(channel) && channel == packet_channel_) && !authenticate(channel, data, size))
+      return;
     // dispatch() leaves the reason of a failed decode in why_: such a message is malformed (so is one
     // with hostile content, counted where it is found).
     why_.clear();
@@ -432,7 +461,7 @@ void LcmIo::flushOutgoing() {
   // then has this cycle's proposal in its socket before the simulator's next tick.
   while (io_.exchange_out.pop(exchange_rec_)) {
     exchange_rec_.channel[sizeof(exchange_rec_.channel) - 1] = '\0';
-    publishBytes(exchange_rec_.channel, exchange_rec_.data, std::size_t(exchange_rec_.size));
+    publishExchange(exchange_rec_);
     counters_.exchange_out.fetch_add(1);
   }
   FaultEvent e;
@@ -610,8 +639,10 @@ void LcmIo::publishStatus(const CycleSample& s) {
   m.coop_fade = s.coop_fade;
   m.exchange_dropped = counters_.exchange_dropped.load() + std::int64_t(s.exchange_dropped);
   m.insecure = auth_ == nullptr;
-  m.auth_bad_tag = counters_.auth_bad_tag.load();
-  m.auth_replayed = counters_.auth_replayed.load();
+  // The compact packets of a link are verified by the agent (their tag covers the slot): counted here
+  // with the LCM messages' refusals.
+  m.auth_bad_tag = counters_.auth_bad_tag.load() + std::int64_t(s.packet_bad_tag);
+  m.auth_replayed = counters_.auth_replayed.load() + std::int64_t(s.packet_replayed);
   m.auth_unauthorised = counters_.auth_unauthorised.load();
   m.malformed = counters_.malformed.load();
   m.goals_rejected = counters_.goals_rejected.load();

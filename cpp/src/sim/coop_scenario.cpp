@@ -14,6 +14,7 @@
 #include "uvms/coop/compact.hpp"
 #include "uvms/coop/grasp.hpp"
 #include "uvms/coop/link_model.hpp"
+#include "uvms/coop/link_setup.hpp"
 #include "uvms/model/lie.hpp"
 #include "uvms/sim/mission.hpp"
 #include "uvms/sim/telemetry.hpp"
@@ -107,31 +108,13 @@ ScenarioConfig loadScenario(const std::string& path) {
     // link: {type: memq|model, profile, <model keys>}: the profile gives the defaults, every other key
     // overrides one (link_model.hpp; config/README.md, "Inter-vehicle link").
     ConfigMap l = root.child("link");
-    static const char* const kModelKeys[] = {"profile", "rate_hz", "bitrate_bps", "latency_s", "jitter_s",
-                                             "loss",    "burst",   "tdma",        "seed"};
     c.link = l.getString("type", l.has("profile") ? "model" : "memq");
     if (c.link != "memq" && c.link != "model") l.fail("type", "must be memq or model (got '" + c.link + "')");
     if (c.link == "memq") {
-      for (const char* k : kModelKeys)
+      for (const char* k : coop::kLinkParamKeys)
         if (l.has(k)) l.fail(k, "applies to type: model only (memq is the in-process LCM transport)");
     } else {
-      coop::LinkParams& p = c.link_model;
-      try {
-        p = coop::linkProfile(l.getString("profile", "ideal"));
-      } catch (const std::invalid_argument& e) {
-        l.fail("profile", e.what());
-      }
-      p.rate_hz = l.getDouble("rate_hz", p.rate_hz);
-      p.bitrate_bps = l.getDouble("bitrate_bps", p.bitrate_bps);
-      p.latency_s = l.getDouble("latency_s", p.latency_s);
-      p.jitter_s = l.getDouble("jitter_s", p.jitter_s);
-      p.loss = l.getDouble("loss", p.loss);
-      p.burst = l.getDouble("burst", p.burst);
-      p.tdma = l.getBool("tdma", p.tdma);
-      const int seed = l.getInt("seed", static_cast<int>(p.seed));
-      if (seed < 0) l.fail("seed", "must be >= 0 (got " + std::to_string(seed) + ")");
-      p.seed = static_cast<uint64_t>(seed);
-      coop::validate(p, l.file() + ": " + l.path());  // "FILE: link: KEY: problem"
+      c.link_model = coop::readLinkParams(l);
     }
     l.finish();
   }
@@ -176,30 +159,15 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     cfg_.link = "model";
     cfg_.link_model = coop::linkProfile(opt.link_profile);
   }
-  const bool overrides =
-      opt.link_latency_s >= 0.0 || opt.link_loss >= 0.0 || opt.link_bitrate_bps >= 0.0 || opt.link_seed >= 0;
-  if (overrides && cfg_.link == "memq")
+  coop::LinkOverrides over;
+  over.latency_s = opt.link_latency_s;
+  over.loss = opt.link_loss;
+  over.bitrate_bps = opt.link_bitrate_bps;
+  over.seed = opt.link_seed;
+  if (over.any() && cfg_.link == "memq")
     throw std::invalid_argument(where + "link: latency, loss, bit rate and seed need a link-model profile");
-  if (opt.link_latency_s >= 0.0) cfg_.link_model.latency_s = opt.link_latency_s;
-  if (opt.link_loss >= 0.0) cfg_.link_model.loss = opt.link_loss;
-  if (opt.link_bitrate_bps >= 0.0) cfg_.link_model.bitrate_bps = opt.link_bitrate_bps;
-  if (opt.link_seed >= 0) cfg_.link_model.seed = static_cast<uint64_t>(opt.link_seed);
-  // A loss above a profile's burst floor 1 / (1 - loss) needs a longer burst: keep the profile's
-  // burstiness only where it is still valid.
-  if (cfg_.link_model.burst > 1.0 && cfg_.link_model.burst < 1.0 / (1.0 - cfg_.link_model.loss))
-    cfg_.link_model.burst = 1.0 / (1.0 - cfg_.link_model.loss);
-  // A TDMA schedule is laid out around the propagation delay: when the options lengthen the latency (a
-  // study's sweep, --latency), the slots grow so that a proposal packet is heard before the next speaker.
-  coop::LinkParams& lm = cfg_.link_model;
-  if (overrides && lm.tdma && lm.rate_hz > 0.0) {
-    // the larger of a proposal packet and a low-rate one carrying the object estimate alone
-    const coop::CompactLayout layout;
-    const int bytes = std::max(coop::compactSize(layout, cfg_.policy.kind, true, false, false),
-                               coop::compactSize(layout, cfg_.policy.kind, false, false, true));
-    const double need = coop::airTime(lm, bytes) + lm.latency_s + lm.jitter_s;
-    if (1.0 / lm.rate_hz < need) lm.rate_hz = 1.0 / (1.01 * need);
-  }
-  if (cfg_.link != "memq") coop::validate(cfg_.link_model, where + "link");
+  if (cfg_.link != "memq")
+    cfg_.link_model = coop::applyOverrides(cfg_.link_model, over, cfg_.policy.kind, where);
   if (!(std::isfinite(cfg_.dt) && cfg_.dt > 0.0 && std::isfinite(cfg_.duration) && cfg_.duration > 0.0))
     throw std::invalid_argument(where + "dt and duration must be finite and > 0");
   goal_ = opt.has_goal ? opt.goal : cfg_.goal;
@@ -209,48 +177,24 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
   const int N = static_cast<int>(cfg_.agents.size());
 
-  // Exchange timing from the link: synchronous (the paper) on LCM memq:// or a model link without delay
-  // and rate limit; otherwise the delayed exchange (agent.hpp), combining the proposals of slot k - d, d
-  // covering the link's delay (air time of what one agent sends in a slot included) plus the cycle in
-  // which the message is sent. interval: how often one agent transmits.
-  double interval = cfg_.dt;
+  // Exchange timing from the link (link_setup.hpp): synchronous (the paper) on LCM memq:// or a model
+  // link without delay and rate limit; otherwise the delayed exchange (agent.hpp).
   const coop::LinkParams& lp = cfg_.link_model;
   const bool modelLink = cfg_.link != "memq";
-  const bool delayed = modelLink && (lp.rate_hz > 0.0 || lp.tdma || lp.latency_s > 0.0 || lp.jitter_s > 0.0 ||
-                                     lp.bitrate_bps > 0.0);
-  // Delayed: one compact packet per transmission (compact.hpp), at most what the link carries in one
-  // window: a TDMA slot minus latency and jitter (the packet must be heard before the next speaker), or
-  // the rate period, at the bit rate.
-  const coop::CompactLayout layout;
-  const int fullPacket = coop::compactSize(layout, cfg_.policy.kind, true, true, cfg_.estimate_period > 0.0);
-  const int proposalPacket = coop::compactSize(layout, cfg_.policy.kind, true, false, false);
-  if (delayed) {
-    if (lp.bitrate_bps > 0.0) {
-      const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
-      const double window = lp.tdma ? 1.0 / lp.rate_hz - lp.latency_s - lp.jitter_s
-                                    : static_cast<double>(sch.period_cycles) * cfg_.dt;
-      maxPacketBytes_ = static_cast<int>(std::floor(window * lp.bitrate_bps / 8.0 + 1e-9));
-      if (maxPacketBytes_ < proposalPacket)
-        throw std::invalid_argument(where + "link: a proposal packet of " + std::to_string(proposalPacket) +
-                                    " bytes does not fit into what the link carries per transmission (" +
-                                    std::to_string(maxPacketBytes_) + " bytes)");
-    }
-    const int bytes = maxPacketBytes_ > 0 ? std::min(maxPacketBytes_, fullPacket) : fullPacket;
-    const double delay = lp.latency_s + lp.jitter_s + coop::airTime(lp, bytes);
-    agreementDelay_ = static_cast<int>(std::ceil(delay / cfg_.dt - 1e-9)) + 1;
-    if (agreementDelay_ > coop::kMaxAgreementDelay)
-      throw std::invalid_argument(where + "link: a delay of " + std::to_string(agreementDelay_) +
-                                  " cycles exceeds " + std::to_string(coop::kMaxAgreementDelay));
-    const coop::ExchangeSchedule sch = coop::scheduleFor(lp, 0, N, cfg_.dt);
-    interval =
-        lp.tdma ? static_cast<double>(N) / lp.rate_hz : static_cast<double>(sch.period_cycles) * cfg_.dt;
-  }
-  if (delayed) {
-    const double oldest = static_cast<double>(agreementDelay_) * cfg_.dt + interval;
-    staleGain_ = std::min(1.0, cfg_.delay_tolerance_s / oldest);
-  }
-  exchangeTimeout_ = std::max(cfg_.exchange_timeout, cfg_.exchange_timeout_intervals * interval +
-                                                         static_cast<double>(agreementDelay_) * cfg_.dt);
+  coop::ExchangeTiming timing;
+  timing.exchange_timeout = cfg_.exchange_timeout;
+  if (modelLink)
+    timing = coop::exchangeTiming(lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0,
+                                  cfg_.delay_tolerance_s, cfg_.exchange_timeout,
+                                  cfg_.exchange_timeout_intervals, 0, where);
+  else
+    timing = coop::exchangeTiming(coop::linkProfile("ideal"), N, cfg_.dt, cfg_.policy.kind, false, 1.0,
+                                  cfg_.exchange_timeout, cfg_.exchange_timeout_intervals, 0, where);
+  const bool delayed = timing.delayed;
+  agreementDelay_ = timing.agreement_delay;
+  maxPacketBytes_ = timing.max_packet_bytes;
+  staleGain_ = timing.stale_gain;
+  exchangeTimeout_ = timing.exchange_timeout;
 
   // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
   // at the object start pose rotated by grasp_yaw about the object z axis.

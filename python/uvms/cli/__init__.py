@@ -2,7 +2,8 @@
 
     uvmsctl sim single|dual --out DIR [--goal X Y Z ROLL PITCH YAW] [--dt S] [--duration S] [--config FILE]
     uvmsctl sim coop --agents N --out DIR [--link PROFILE ...]   cooperative transport by N vehicles
-    uvmsctl hil coop --agents N --out DIR [...]   N uvmsd in lockstep with N simulated vehicles
+    uvmsctl hil coop --agents N --out DIR [--link PROFILE ...]   N uvmsd in lockstep with N simulated
+                                                  vehicles (over a link: through uvms-linkd)
     uvmsctl study link --out DIR [--jobs N] [--quick]  the transport over every link profile, loss and latency
     uvmsctl plot LOG --out DIR [--agent ID]       redraw the plots of any uvms LCM log
     uvmsctl summary LOG [--agent ID]              print the summary computed from a log

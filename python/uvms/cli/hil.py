@@ -18,6 +18,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import yaml
+
 from .common import (
     EXIT_ERROR,
     EXIT_OK,
@@ -29,6 +31,7 @@ from .common import (
     positive_float,
 )
 from .extras import require
+from .link_options import add_link_options, link_params
 from .progress import Progress
 
 NETNS_SETUP = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo"
@@ -70,6 +73,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--scenario", type=Path, help="cooperative scenario YAML (default: config/coop_<N>.yaml)")
     p.add_argument("--tolerance", nargs=2, type=positive_float, default=(0.01, 0.01), metavar=("M", "RAD"))
     p.add_argument("--uvmsd", type=Path, help="uvmsd binary (default: the build tree's)")
+    add_link_options(p, "none: LCM straight between the daemons, every cycle", same_cycle=False)
     add_strict_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress and no report")
     p.set_defaults(func=run_hil_coop)
@@ -159,7 +163,13 @@ def run_hil_coop(args: argparse.Namespace) -> int:
         if args.kill_agent is not None and args.kill_agent not in ids:
             error(f"--kill-agent {args.kill_agent}: agents are {ids}")
             return EXIT_USAGE
-        f = fleet.HilFleet(scen, args.out, template=template, backend=args.backend, uvmsd=uvmsd)
+        policy = (
+            (yaml.safe_load(Path(template).read_text()) or {})
+            .get("cooperation", {})
+            .get("policy", "weighted")
+        )
+        link = link_params(args, policy)
+        f = fleet.HilFleet(scen, args.out, template=template, backend=args.backend, uvmsd=uvmsd, link=link)
     except (ValueError, RuntimeError, OSError, KeyError) as e:
         error(str(e))
         return EXIT_ERROR
@@ -180,13 +190,22 @@ def run_hil_coop(args: argparse.Namespace) -> int:
         summ = f.summary(tol_m, tol_rad)
         # The same scenario in the simulation, for as long: how far apart the two runs end (a kill has no
         # counterpart in the simulation).
-        summ["simulation"] = f.simulation_difference() if f.cooperative and args.kill_agent is None else None
+        # Over a link the daemons' messages take a cycle more than the simulator's (they cross processes):
+        # the two runs are not the same run, and are not compared.
+        same = f.cooperative and args.kill_agent is None and link is None
+        summ["simulation"] = f.simulation_difference() if same else None
+        if f.bridge is not None:
+            from ..hil.link_bridge import params_yaml
+
+            summ["link"] = params_yaml(link)
     except (RuntimeError, TimeoutError, ValueError) as e:
         error(f"{e} (daemon stderr in {args.out}/agent*/uvmsd.stderr)")
         return EXIT_ERROR
     finally:
         rc = f.stop()
     summ["daemon_exit_status"] = {str(k): v for k, v in rc.items()}
+    if f.bridge is not None:
+        summ["link_counters"] = f.clock.bridge_summaries[0] if f.clock.bridge_summaries else {}
     (args.out / "summary.json").write_text(json.dumps(summ, indent=2) + "\n")
     if not args.quiet:
         print(

@@ -8,12 +8,15 @@ import argparse
 from .common import error, finite_float
 
 
-def add_link_options(p: argparse.ArgumentParser) -> None:
+def add_link_options(
+    p: argparse.ArgumentParser, default: str = "the scenario's link: block", same_cycle: bool = True
+) -> None:
+    ideal = "the paper: every message in the same cycle" if same_cycle else "no delay, no loss"
     p.add_argument(
         "--link",
         metavar="PROFILE",
-        help="link profile between the agents: ideal (the paper: every message in the same cycle), tether, "
-        "optical, acoustic, acoustic-slow (config/README.md); default: the scenario's link: block",
+        help=f"link profile between the agents: ideal ({ideal}), tether, optical, acoustic, acoustic-slow "
+        f"(config/README.md); default: {default}",
     )
     p.add_argument(
         "--latency", type=finite_float, metavar="S", help="link latency [s] (>= 0; default: the profile's)"
@@ -51,3 +54,25 @@ def link_arguments(args: argparse.Namespace) -> dict | None:
         error(str(e))
         return None
     return kw
+
+
+def link_params(args: argparse.Namespace, policy: str = "weighted"):
+    """The link parameters of --link with its overrides, as every daemon and uvms-linkd apply them
+    (uvms._core.coop.apply_link_overrides); None without --link. ValueError names the option."""
+    from .. import coop
+    from .._core import coop as _coop
+
+    coop.link_options(args.link, args.latency, args.loss, args.bitrate, args.seed)  # ranges, names
+    if args.link is None:
+        if any(v is not None for v in (args.latency, args.loss, args.bitrate, args.seed)):
+            raise ValueError("--latency, --loss, --bitrate and --seed need --link PROFILE")
+        return None
+    neg = lambda v: -1 if v is None else v  # noqa: E731 - "not overridden" for the binding
+    return _coop.apply_link_overrides(
+        _coop.link_profile(args.link),
+        neg(args.latency),
+        neg(args.loss),
+        neg(args.bitrate),
+        neg(args.seed),
+        policy,
+    )

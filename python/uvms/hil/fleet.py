@@ -31,6 +31,7 @@ import lcm
 import numpy as np
 import yaml
 
+from .link_bridge import LinkBridgeProcess, link_url, params_yaml
 from .runner import CONFIG, DEFAULT_LCM, ROOT, HilVehicle, Lockstep, mean_pose
 from .vehicle import rpy_to_rot
 
@@ -140,6 +141,8 @@ def write_agent_config(
     lcm_cfg["telemetry_rate_hz"] = float(cfg.get("loop", {}).get("rate_hz", 100.0))
     if "cooperation" in cfg:
         cfg["cooperation"].update(cooperation or {})
+        if "link" in cfg["cooperation"]:
+            cfg["cooperation"].pop("agreement_delay", None)  # the link's profile sets the delay
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "uvmsd.yaml"
@@ -228,6 +231,7 @@ class HilFleet:
         goal: np.ndarray | None = None,
         log: bool = True,
         insecure: bool = False,
+        link=None,
     ):
         self.scenario = scenario
         self.out = Path(out_dir)
@@ -236,6 +240,11 @@ class HilFleet:
         self.goal = np.asarray(goal if goal is not None else scenario.goal, dtype=float)
         self.cooperative = "cooperation" in (yaml.safe_load(self.template.read_text()) or {})
         ids = [a.agent_id for a in scenario.agents]
+        # link: LinkParams (uvms._core.coop, overrides applied): every daemon's exchange goes over its own
+        # link network through uvms-linkd (uvms.hil.link_bridge) instead of straight across LCM.
+        self.link = link
+        if link is not None and not self.cooperative:
+            raise ValueError(f"{self.template}: a link needs a cooperation: section (cooperating daemons)")
         self.vehicles: list[HilVehicle] = []
         self.records: dict[int, _StateLog] = {}
         self.task_logs: dict[int, _TaskLog] = {}
@@ -249,6 +258,8 @@ class HilFleet:
                     "goal": _pose_yaml(self.goal),
                     **scenario.cooperation,
                 }
+                if link is not None:
+                    coop["link"] = {**params_yaml(link), "url": link_url(i)}
             cfg = write_agent_config(self.template, d, a.agent_id, coop)
             v = HilVehicle(
                 backend=backend,
@@ -272,6 +283,18 @@ class HilFleet:
             self.vehicles.append(v)
         self.clock = Lockstep(self.vehicles, lcm_url)
         self.dt = self.clock.dt
+        self.bridge: LinkBridgeProcess | None = None
+        if link is not None:
+            coop_cfg = self.vehicles[0].cfg["cooperation"]
+            self.bridge = LinkBridgeProcess(
+                link,
+                {a.agent_id: link_url(i) for i, a in enumerate(scenario.agents)},
+                coop_cfg.get("object", "OBJ"),
+                1.0 / self.dt,
+                self.out,
+                coop_cfg.get("policy", "weighted"),
+            )
+            self.clock.bridges.append(self.bridge)
         self.log_path = self.out / "log.lcm" if log else None
         self._log: lcm.EventLog | None = None
         self.killed_at: dict[int, float] = {}

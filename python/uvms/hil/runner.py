@@ -571,10 +571,13 @@ class Lockstep:
         self.t = 0.0
         self.seq = 0
         self.lc: lcm.LCM | None = None
+        # Other processes on this clock that acknowledge every tick (uvms.hil.link_bridge): launched
+        # before the daemons, waited for like them.
+        self.bridges: list = []
 
     def _on_ack(self, channel, data):
         m = lockstep_t.decode(data)
-        for v in self.vehicles:
+        for v in self.vehicles + self.bridges:
             v.on_ack(m)
 
     def start(self, timeout_s: float = 20.0, on_message=None) -> None:
@@ -591,6 +594,8 @@ class Lockstep:
         for v in self.vehicles:
             v.keys = self.keys
             v.attach(self.lc)
+        for b in self.bridges:
+            b.launch(self.lcm_url, self.ch["clock"], self.ch["clock_ack"])
         for v in self.vehicles:
             v.launch()
         deadline = time.monotonic() + timeout_s
@@ -619,7 +624,7 @@ class Lockstep:
             self.ch["clock"],
             self.vehicles[0].sign(self.vehicles[0].clock_id, self.ch["clock"], tick.encode()),
         )
-        waiting = [v for v in self.vehicles if v.running]
+        waiting = [v for v in self.vehicles + self.bridges if v.running]
         deadline = time.monotonic() + ack_timeout_s
         while any(v.acked < self.seq for v in waiting):
             for v in waiting:
@@ -637,6 +642,7 @@ class Lockstep:
     def stop(self) -> dict[int, int | None]:
         """Stop every daemon; exit status per agent id."""
         rc = {v.agent_id: v.stop() for v in self.vehicles}
+        self.bridge_summaries = [b.stop() for b in self.bridges]
         if self.keys is not None:
             self.keys.close()
             self.keys = None

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "support/alloc_counter.hpp"
+#include "uvms/coop/compact.hpp"
 #include "uvms/coop/messages.hpp"
 
 using namespace uvms;
@@ -463,5 +464,55 @@ TEST(CoopMessages, ExchangePathIsAllocationFree) {
     }
     EXPECT_EQ(counter.count(), 0u);
     EXPECT_EQ(b.counters().accepted, 100u);
+  }
+}
+
+// Delayed exchange over a lossy link: a partner's transmission that the combination needs and that was
+// not heard is extrapolated along the slope of the partner's newest two proposals (at most
+// extrapolate_intervals intervals), a heard packet without a proposal (the sender held its previous one)
+// and a transmission not yet due are not, and without transmit_interval_slots nothing is.
+TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
+  auto compactCfg = [](int self, int partner, int32_t interval) {
+    ExchangeConfig c = cfg(self, {partner}, PolicyKind::Mean);
+    c.compact = true;
+    c.keys = {{1, crypto::KeyBytes(32, 1)}, {2, crypto::KeyBytes(32, 2)}};
+    c.max_age_slots = 2000;
+    c.transmit_interval_slots = interval;
+    return c;
+  };
+  for (int32_t interval : {200, 0}) {
+    Exchange a(compactCfg(1, 2, 200)), b(compactCfg(2, 1, interval));
+    auto send = [&](int32_t slot, bool withProposal, double vx) {
+      CompactPacket pk;
+      pk.slot = slot;
+      pk.has_proposal = withProposal;
+      pk.xdot = Vector6::Zero();
+      pk.xdot(0) = vx;
+      pk.scale = 1.0;
+      pk.has_position = !withProposal;
+      ASSERT_EQ(a.packPacket(pk), Status::Ok);
+      b.setExpectedSlot(slot);
+      ASSERT_EQ(b.receive(a.packetChannel().c_str(), a.packetBytes(), a.packetSize()), Verdict::Accepted);
+    };
+    auto combinedX = [&](int32_t seq) {
+      Proposal out[kMaxAgents];
+      int self = -1;
+      b.setExpectedSlot(seq);
+      EXPECT_EQ(b.gather(seq, proposal(2, seq, 0.0), out, &self), 2);
+      return out[0].xdot(0);
+    };
+    const double step = 1.0 / 4095.0;  // the compact linear field's resolution (+-1 m/s, 12 bits)
+    send(0, true, 0.1);
+    send(200, true, 0.2);
+    EXPECT_NEAR(combinedX(399), 0.2, step);  // the next transmission (slot 400) is not due yet
+    const double extrapolated = interval > 0 ? 0.3 : 0.2;
+    EXPECT_NEAR(combinedX(450), extrapolated, step);  // slot 400 missed: one interval along the slope
+    EXPECT_NEAR(combinedX(1000), interval > 0 ? 0.4 : 0.2, step);  // at most two intervals
+    EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
+    send(600, false, 0.0);  // a packet without a proposal: the sender held 0.2, and so does b
+    EXPECT_NEAR(combinedX(700), 0.2, step);
+    send(800, true, 0.5);  // heard again: exactly what was sent
+    EXPECT_NEAR(combinedX(900), 0.5, step);
+    EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
   }
 }

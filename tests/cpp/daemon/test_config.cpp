@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -534,4 +535,57 @@ TEST(DaemonConfig, CheckConfigurationRequiresTheSecuritySection) {
   EXPECT_NE(err.find("security.key_file: missing"), std::string::npos) << err;
   EXPECT_NE(err.find("--insecure"), std::string::npos) << err;
   EXPECT_EQ(checkText(shipped()), "");
+}
+
+// cooperation.link: the delayed exchange of compact signed packets, timed for the profile by the same
+// function as the simulator's (coop/link_setup.hpp), with one transport cycle between the daemons.
+TEST(DaemonConfig, CooperationLinkGivesTheDelayedCompactExchange) {
+  const std::string text = std::regex_replace(
+      shippedCoop(), std::regex("  agreement_delay: 1 "),
+      "  link: {profile: acoustic, latency_s: 0.5, url: \"udpm://239.255.77.10:7668?ttl=0\"}\n  #",
+      std::regex_constants::format_first_only);
+  DaemonConfig c = loadDaemonConfigString(text, "coop.yaml", kConfig);
+  ASSERT_TRUE(c.cooperation.has_link);
+  EXPECT_EQ(c.cooperation.link.profile, "acoustic");
+  EXPECT_TRUE(c.cooperation.link.tdma);
+  EXPECT_EQ(c.cooperation.link_url, "udpm://239.255.77.10:7668?ttl=0");
+  const std::string keys = uvms::testing::tempPath("coop_link_keys");
+  std::remove(keys.c_str());
+  std::ofstream(keys) << "1 " << std::string(64, 'a') << "\n2 " << std::string(64, 'b') << "\n";
+  chmod(keys.c_str(), 0600);
+  c.security.key_file = keys;
+  const std::map<std::uint32_t, uvms::crypto::KeyBytes> team = uvms::crypto::loadKeyFile(keys);
+  const uvms::coop::AgentConfig a = agentConfig(c, &team);
+  EXPECT_TRUE(a.delayed_exchange);
+  EXPECT_TRUE(a.compact);
+  EXPECT_EQ(a.agreement_delay, 100 + 1);  // LinkSetup.AcousticTdma... at 100 Hz, + 1 transport cycle
+  EXPECT_EQ(a.max_packet_bytes, 28);
+  EXPECT_TRUE(a.schedule.tdma);
+  EXPECT_EQ(a.schedule.index, 0);  // agent 1 before agent 2
+  EXPECT_EQ(a.schedule.count, 2);
+  EXPECT_EQ(a.keys.size(), 2u);
+  EXPECT_GT(a.exchange_timeout, 4.0);
+  EXPECT_EQ(agentConfig(c).keys.size(), 2u);  // --check-config: placeholders, the key file not read
+  // The partner's key missing: named.
+  const std::map<std::uint32_t, uvms::crypto::KeyBytes> own = {{1, team.at(1)}};
+  try {
+    agentConfig(c, &own);
+    FAIL() << "accepted a key file without the partner's key";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no key for agent 2"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DaemonConfig, CooperationLinkErrorsNameTheKey) {
+  expectCoopError("  agreement_delay: 1 ", "  agreement_delay: 1\n  link: {profile: acoustic}",
+                  "cooperation.agreement_delay", "not used with link");
+  expectCoopError("  agreement_delay: 1 ", "  link: {profile: sonar}\n  #", "cooperation.link.profile",
+                  "sonar");
+  expectCoopError("  agreement_delay: 1 ", "  link: {profile: tether, loss: 1.5}\n  #", "link", "loss");
+  expectCoopError("  agreement_delay: 1 ", "  link: {profile: acoustic, bitrate_bps: 64}\n  #",
+                  "cooperation.link.profile", "does not fit");
+  expectCoopError("  agreement_delay: 1 ", "  link: {profile: tether, url: nowhere}\n  #",
+                  "cooperation.link.url", "LCM provider URL");
+  expectCoopError("  agreement_delay: 1 ", "  link: {profile: tether, rate: 5}\n  #", "cooperation.link.rate",
+                  "unknown key");
 }

@@ -26,6 +26,9 @@ struct LayerStatus {
   Vector6 object_twist = Vector6::Zero();    // commanded object (tool-frame) twist J qdot + S v on <w>
   std::uint64_t link_dropped = 0;            // outgoing exchange messages the link could not take
   std::uint64_t exchange_out_of_bounds = 0;  // partner messages beyond the exchange bounds (rejected)
+  // compact packets of a link (their own 32-bit tag, coop/compact_auth.hpp): tag wrong or sender unknown,
+  // and slot replayed or outside the window
+  std::uint64_t packet_bad_tag = 0, packet_replayed = 0;
 };
 
 class KinematicLayer {

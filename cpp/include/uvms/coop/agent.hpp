@@ -130,6 +130,9 @@ struct AgentConfig {
   bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
   ExchangeSchedule schedule;      // the cycles in which this agent transmits (default: every cycle)
   bool predict_partners = false;  // carry the combined proposals forward to the current slot
+  // A partner's transmission lost: extrapolate its proposal along the slope of its newest two to the
+  // slot of the lost one instead of holding the newest (messages.hpp ExchangeConfig; false: hold).
+  bool extrapolate_missed = true;
   // Factor on the common velocity of the delayed exchange (0, 1]: the older the information the team
   // acts on, the more slowly it acts (the scenario derives it from the link: delay_tolerance_s over
   // the oldest a combined proposal can be), so the delayed loop stays damped.

@@ -135,6 +135,7 @@ struct ExchangeCounters {
   uint64_t held = 0;     // gather(): partner payload of the requested slot missing, another one held
   uint64_t missing = 0;  // gather(): partner never heard from, left out of the combination
   uint64_t scale_held = 0, scale_missing = 0;
+  uint64_t extrapolated = 0;        // gather(): a partner's transmission missed, its proposal extrapolated
   uint64_t positions_accepted = 0;  // coop_position_t messages accepted (also counted in accepted)
   uint64_t estimates_accepted = 0;  // coop_estimate_t messages accepted (also counted in accepted)
   uint64_t rejected() const noexcept {
@@ -167,6 +168,15 @@ struct ExchangeConfig {
   int32_t max_age_slots = 256;                  // replay window behind the receiver's slot
   std::map<std::uint32_t, crypto::KeyBytes> keys;
   double period = 0.01;  // s per slot (the time of a position or estimate that came in a packet)
+  // Delayed exchange: every partner transmits once every transmit_interval_slots slots (0: unknown, no
+  // extrapolation). When a partner's transmission that the combination needs has not been heard (lost),
+  // gather() does not hold the partner's newest proposal but extrapolates it linearly, along the slope of
+  // its newest two, to the slot of that missed transmission (at most extrapolate_intervals intervals
+  // past the newest): the sender combined its new proposal, and a held one would stretch the object by
+  // the whole change of that proposal times the interval. Without a loss nothing is extrapolated, so
+  // every agent still combines the same numbers.
+  int32_t transmit_interval_slots = 0;
+  int extrapolate_intervals = 2;
 };
 
 class Exchange {
@@ -266,7 +276,8 @@ class Exchange {
     std::array<PartnerPosition, kExchangeHistory> positions{};
     std::array<int32_t, kExchangeHistory> positionSeq{};
     int64_t numEstimates = 0;
-    PartnerEstimate estimate{};  // the newest (the shared estimate uses only that)
+    int32_t newestPacketSeq = -1;  // newest accepted packet of any content (compact packets)
+    PartnerEstimate estimate{};    // the newest (the shared estimate uses only that)
     const Proposal& newest() const noexcept {
       return proposals[static_cast<std::size_t>((numProposals - 1) % kExchangeHistory)];
     }
@@ -281,6 +292,8 @@ class Exchange {
   Verdict storePosition(Slot& s, int id, int32_t seq, PartnerPosition pos) noexcept;
   Verdict storeEstimate(Slot& s, int id, int32_t seq, PartnerEstimate est) noexcept;
   Verdict receivePacket(const uint8_t* data, int size) noexcept;
+  // gather()'s extrapolation of partner slot s's proposal p (ring position r) to a missed transmission.
+  void extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p) noexcept;
   // Ring position of the entry of slot seq (exact), else of the newest older one, else of the oldest
   // kept one; *exact says which. -1: nothing kept.
   static int pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,

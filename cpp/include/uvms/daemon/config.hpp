@@ -6,10 +6,12 @@
 // file's directory.
 #pragma once
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "uvms/coop/agent.hpp"
+#include "uvms/crypto/hmac.hpp"
 #include "uvms/daemon/core.hpp"
 #include "uvms/daemon/loop.hpp"
 
@@ -108,6 +110,15 @@ struct CooperationConfig {
   double position_timeout_s = 5.0;
   double estimate_period_s = 1.0;  // shared object estimate (coop/agent.hpp); 0: not shared
   double estimate_time_constant_s = 2.0;
+  // link: the inter-vehicle link (coop/link_setup.hpp, README "Cooperation over a real link"). Absent:
+  // LCM between the daemons every cycle (agreement_delay). Present: the delayed exchange with one
+  // signed compact packet per transmission (COOP_<object>_PKT), timed for the link's profile, on the
+  // LCM network `link.url` (the modem's; default lcm.url) that uvms-linkd bridges in simulation.
+  bool has_link = false;
+  coop::LinkParams link;
+  std::string link_url;
+  double delay_tolerance_s = 1.0;           // age of combined information at full speed (agent.hpp)
+  double exchange_timeout_intervals = 4.0;  // transmission intervals a partner may be silent
 };
 
 // Authentication of the LCM channels (uvms/daemon/auth.hpp; README "Security model").
@@ -160,7 +171,11 @@ DaemonConfig loadDaemonConfig(const std::string& path);
 
 // The agent configuration of a cooperating daemon: its mission file, agent id and control period and
 // the cooperation section.
-coop::AgentConfig agentConfig(const DaemonConfig& c);
+// With cooperation.link, the compact packets are signed with the team's keys: `keys` (the key file,
+// read by uvmsd at start) must hold every team member's; null (uvmsd --check-config, which does not read
+// the private key file) gives placeholder keys that only let the agent be built and checked.
+coop::AgentConfig agentConfig(const DaemonConfig& c,
+                              const std::map<std::uint32_t, crypto::KeyBytes>* keys = nullptr);
 DaemonConfig loadDaemonConfigString(const std::string& yaml, const std::string& source,
                                     const std::string& base_dir);
 

@@ -122,8 +122,9 @@ struct CycleSample {
   std::int16_t coop_partners = 0, coop_partners_fresh = 0;
   std::int16_t coop_silent_partner = -1;
   double coop_silent_age = 0.0, coop_fade = 1.0;
-  std::uint64_t exchange_dropped = 0;        // exchange messages lost in the hand-off queues
-  std::uint64_t exchange_out_of_bounds = 0;  // exchange messages rejected by the agent's bounds
+  std::uint64_t exchange_dropped = 0;                     // exchange messages lost in the hand-off queues
+  std::uint64_t exchange_out_of_bounds = 0;               // exchange messages rejected by the agent's bounds
+  std::uint64_t packet_bad_tag = 0, packet_replayed = 0;  // compact packets refused by the agent
 };
 
 // The queues shared by one daemon's control thread and its I/O thread.

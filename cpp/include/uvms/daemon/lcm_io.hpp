@@ -99,6 +99,7 @@ class LcmIo {
   void saveWindow(bool sync) noexcept;  // the replay window to its file (warns on failure)
   bool authenticate(const std::string& channel, const void* data, std::size_t& size);
   void publishBytes(const std::string& channel, const void* data, std::size_t size);  // signed if secure
+  void publishExchange(const ExchangeRecord& r);  // on the exchange's network; packets as they are
   void dispatch(const std::string& channel, const void* data, std::size_t size);
   void publishCycle(const CycleSample& s);
   void publishStatus(const CycleSample& s);
@@ -117,6 +118,8 @@ class LcmIo {
   bool window_warned_ = false;
   const char* text_prefix_;  // "INSECURE: " before every status and fault text without authentication
   std::unique_ptr<lcm::LCM> lcm_;
+  // The exchange's own LCM network (cooperation.link.url, the modem's; null: the exchange is on lcm_).
+  std::unique_ptr<lcm::LCM> link_lcm_;
   void* handler_ = nullptr;
   int wake_fd_ = -1;
   std::atomic<bool> running_{false};
@@ -129,6 +132,7 @@ class LcmIo {
   std::int64_t last_tick_seq_ = -1;
   NavPlausibility nav_check_;
   std::string exchange_prefix_;  // "COOP_<object>_" when cooperating, else empty
+  std::string packet_channel_;   // COOP_<object>_PKT over a link: compact packets carry their own tag
   ExchangeRecord exchange_rec_;
   CycleSample last_sample_;
   bool have_sample_ = false;
