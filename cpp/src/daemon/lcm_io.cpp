@@ -429,7 +429,9 @@ void LcmIo::dispatch(const std::string& channel, const void* data, std::size_t s
     if (!detail::decodeGuarded(m, "lockstep_t", data, size, why)) return reject(channel, why.c_str());
     if (!std::isfinite(m.t) || m.t < last_tick_t_ || m.seq <= last_tick_seq_)
       return reject(channel, "lockstep tick out of order");
-    if (m.t - lockstep_->now() > cfg_.max_tick_step_s) {
+    // The first tick sets the daemon's time (a daemon restarted by the simulator joins it where it is);
+    // every later one may step it by at most max_tick_step_s.
+    if (last_tick_seq_ >= 0 && m.t - lockstep_->now() > cfg_.max_tick_step_s) {
       counters_.tick_too_far.fetch_add(1);
       counters_.implausible.fetch_add(1);
       char why_tick[128];

@@ -249,4 +249,19 @@ TEST(IoAuthLockstep, TickTooFarAheadIsRefusedAndTheNextRealTickTaken) {
   int queued = 0;
   while (lcm.ticks().pop(a)) ++queued;
   EXPECT_EQ(queued, 3);
+  // A daemon (re)started while the simulation runs: its first tick sets its time, however far ahead.
+  LockstepClock joined;
+  LcmIo late(cfg, *io, clock, &joined, ctl, LoopInfo{}, &own);
+  MessageAuth clock_again(k, kClockId, 2);  // a later boot of the clock: above every sequence used so far
+  uvms_msgs::lockstep_t m{};
+  m.seq = 500;
+  m.t = 4.56;
+  m.utime = 4560000;
+  std::vector<std::uint8_t> raw(std::size_t(m.getEncodedSize())), b;
+  m.encode(raw.data(), 0, int(raw.size()));
+  clock_again.sign(cfg.lcm.channels.clock, raw.data(), raw.size(), b);
+  late.handleRaw(cfg.lcm.channels.clock, b.data(), b.size());
+  EXPECT_DOUBLE_EQ(joined.now(), 4.56);
+  EXPECT_EQ(late.counters().tick_too_far.load(), 0);
+  EXPECT_EQ(late.counters().ticks.load(), 1);
 }

@@ -153,7 +153,8 @@ struct DaemonConfig {
   RealtimeRequest realtime;
   bool lockstep = false;   // clock.mode: lockstep (HIL), monotonic (vehicle) or utc (cooperating vehicles)
   bool utc_clock = false;  // clock.mode utc: UtcClock, a time base shared by the vehicles
-  // clock.max_tick_step_s (lockstep only): a tick further ahead of the daemon's time is refused. One
+  // clock.max_tick_step_s (lockstep only): after the first tick (which sets the daemon's time, so that a
+  // restarted daemon joins the running simulation) a tick further ahead of the daemon's time is refused. One
   // far-future tick would otherwise make the control thread run every cycle up to it at once (a frozen
   // daemon), and every real tick after it would be out of order.
   double max_tick_step_s = 1.0;
