@@ -514,6 +514,9 @@ TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
   }
   for (const AgentMetrics& a : m["optical"].agent) EXPECT_LE(a.final_position_error_m, 0.01);
   for (const AgentMetrics& a : m["acoustic"].agent) EXPECT_LE(a.final_position_error_m, 0.02);
+  // The scenario's link seed: 4.9 mm with lost transmissions extrapolated (21.6 mm holding them); other
+  // seeds stretch far more (README "Cooperation over a real link").
+  EXPECT_LT(m["acoustic"].max_object_stretch_m, 0.02);
   // acoustic-slow: safe, not there: the object still approaches the goal, nothing diverges.
   const ScenarioMetrics& slow = m["acoustic-slow"];
   for (const AgentMetrics& a : slow.agent) EXPECT_LT(a.final_position_error_m, 9.0);
