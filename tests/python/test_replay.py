@@ -1,33 +1,18 @@
-"""`uvmsctl replay`: every event of a real log arrives on its channel, bytes unchanged and in order (LCM
-udpm on the loopback of a private network namespace); the timing is the log's divided by --speed
-(checked on a scripted clock, not on the machine's)."""
+"""`uvmsctl replay`: every event of a real log is published on its channel, bytes unchanged and in order
+(into LCM's file:// provider, which keeps what it is given: over udpm a receiver that the machine's load
+keeps from reading drops datagrams, which would make the test depend on the machine's speed; the demo's
+HIL test replays into file:// too); the timing is the log's divided by --speed (checked on a scripted
+clock, not on the machine's)."""
 
 from __future__ import annotations
 
-import json
+import subprocess
 import sys
 
 import lcm
-import netns
 import pytest
 from logfixture import write_single_log
 from uvms import replay
-
-RECEIVER = r"""
-import json, subprocess, sys, threading, time, lcm
-url, log = sys.argv[1], sys.argv[2]
-lc = lcm.LCM(url)
-got = []
-lc.subscribe(".*", lambda ch, data: got.append((ch, data.hex())))
-p = subprocess.Popen([sys.executable, "-m", "uvms.cli", "replay", log, "--speed", "20", "--lcm-url", url],
-                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-want = int(sys.argv[3])
-deadline = time.monotonic() + 120   # generous: a condition, not a speed limit
-while len(got) < want and time.monotonic() < deadline:
-    lc.handle_timeout(100)
-out, err = p.communicate(timeout=120)
-print(json.dumps({"rc": p.returncode, "out": out, "err": err, "got": got}))
-"""
 
 
 @pytest.fixture(scope="module")
@@ -35,14 +20,29 @@ def log(tmp_path_factory):
     return write_single_log(tmp_path_factory.mktemp("single"), duration="2")
 
 
-def test_replay_delivers_every_message(log):
-    want = [(ev.channel, bytes(ev.data).hex()) for ev in lcm.EventLog(str(log))]
-    p = netns.run(sys.executable, "-c", RECEIVER, netns.LCM_URL, str(log), str(len(want)))
+def test_replay_delivers_every_message(log, tmp_path):
+    want = [(ev.channel, bytes(ev.data)) for ev in lcm.EventLog(str(log))]
+    copy = tmp_path / "replayed.lcm"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uvms.cli",
+            "replay",
+            str(log),
+            "--speed",
+            "0",
+            "--lcm-url",
+            f"file://{copy}?mode=w",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
-    r = json.loads(p.stdout.strip().splitlines()[-1])
-    assert r["rc"] == 0, r["err"]
-    assert f"published {len(want)} messages" in r["out"]
-    assert [tuple(x) for x in r["got"]] == want
+    assert f"published {len(want)} messages" in p.stdout
+    got = [(ev.channel, bytes(ev.data)) for ev in lcm.EventLog(str(copy))]
+    assert len(got) == len(want) and got == want
 
 
 class FakeClock:

@@ -121,6 +121,10 @@ def cmd_status(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if args.once:
                 if now - start >= args.timeout:
+                    # everything that arrived within the listening time, also what waits in the socket
+                    # because this process was not scheduled to read it
+                    while lc.handle_timeout(0) > 0:
+                        pass
                     break
                 continue
             if tty and now - last_print >= 0.5:
