@@ -31,15 +31,18 @@ CompactLayout layoutWithTag(int tag_bytes) {
 void bindCompact(py::module_& m) {
   m.def(
       "compact_header",
-      [](py::bytes data) {
+      [](py::bytes data, std::int32_t expected) {
         const std::string b = data;
         const auto* p = reinterpret_cast<const std::uint8_t*>(b.data());
         const int n = static_cast<int>(b.size());
-        return py::make_tuple(compactSender(p, n), compactWireSlot(p, n));
+        const int wire = compactWireSlot(p, n);
+        return py::make_tuple(compactSender(p, n),
+                              wire < 0 ? -1 : unwrapSlot(std::uint16_t(wire), expected < 0 ? 0 : expected));
       },
-      py::arg("data"),
-      "(agent id, slot mod 2^16) that a compact packet's header claims, (-1, -1) for a packet too short or "
-      "of another version; not authenticated (the receiver's tag check is)");
+      py::arg("data"), py::arg("expected_slot"),
+      "(agent id, slot) that a compact packet's header claims, its 16-bit slot unwrapped to the slot "
+      "nearest expected_slot as a receiver does (compact.hpp unwrapSlot); (-1, -1) for a packet too short "
+      "or of another version; not authenticated (the receiver's tag check is)");
   m.def(
       "compact_size",
       [](const std::string& policy, bool proposal, bool position, bool estimate, int tag_bytes) {

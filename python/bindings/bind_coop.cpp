@@ -7,6 +7,7 @@
 #include <pybind11/stl.h>
 
 #include "errors.hpp"
+#include "link_dict.hpp"
 #include "uvms/coop/agent.hpp"
 #include "uvms/coop/messages.hpp"
 #include "uvms/coop/policy.hpp"
@@ -340,16 +341,7 @@ void bindCoop(py::module_& m) {
             py::dict d;
             d["type"] = c.link;
             if (c.link != "memq") {
-              const coop::LinkParams& p = c.link_model;
-              d["profile"] = p.profile;
-              d["rate_hz"] = p.rate_hz;
-              d["bitrate_bps"] = p.bitrate_bps;
-              d["latency_s"] = p.latency_s;
-              d["jitter_s"] = p.jitter_s;
-              d["loss"] = p.loss;
-              d["burst"] = p.burst;
-              d["tdma"] = p.tdma;
-              d["seed"] = p.seed;
+              for (auto item : linkParamsDict(c.link_model)) d[item.first] = item.second;
             } else {
               d["profile"] = "memq";
             }

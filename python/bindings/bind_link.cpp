@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "link_dict.hpp"
 #include "uvms/coop/link_model.hpp"
 #include "uvms/coop/link_setup.hpp"
 
@@ -72,6 +73,9 @@ void bindLink(py::module_& m) {
           "validate", [](const LinkParams& p, const std::string& where) { validate(p, where); },
           py::arg("where") = "link",
           "Raises ValueError 'WHERE: key: problem' for the first invalid parameter")
+      .def("as_dict", &uvms::python::linkParamsDict,
+           "{profile, rate_hz, bitrate_bps, latency_s, jitter_s, loss, burst, tdma, seed}: the keys of a "
+           "`link:` section (config/README.md)")
       .def("__repr__", &paramsRepr);
   m.def("link_profile", &linkProfile, py::arg("name"),
         "The named link profile (ideal, tether, optical, acoustic, acoustic-slow); ValueError listing the "

@@ -110,12 +110,8 @@ class LinkBridge:
             return t_heard
         from ._core import coop as _coop
 
-        _, wire = _coop.compact_header(data)
-        if wire < 0:
-            return t_heard
-        expected = int(round(t_heard / self.cycle_s))
-        slot = expected + ((wire - expected + 2**15) % 2**16) - 2**15
-        return slot * self.cycle_s
+        _, slot = _coop.compact_header(data, int(round(t_heard / self.cycle_s)))
+        return t_heard if slot < 0 else slot * self.cycle_s
 
     def transmit_heard(self, t_heard: float) -> None:
         """Put everything heard since the last call on the link, as sent when sent_at says."""
@@ -148,19 +144,8 @@ class LinkBridge:
         return n
 
     def summary(self) -> dict:
-        p = self.params
         return {
-            "link": {
-                "profile": p.profile,
-                "rate_hz": p.rate_hz,
-                "bitrate_bps": p.bitrate_bps,
-                "latency_s": p.latency_s,
-                "jitter_s": p.jitter_s,
-                "loss": p.loss,
-                "burst": p.burst,
-                "tdma": p.tdma,
-                "seed": p.seed,
-            },
+            "link": self.params.as_dict(),
             "agents": dict(zip(self.ids, self.urls)),
             **self.counters,
             "rejections": dict(self.rejections),

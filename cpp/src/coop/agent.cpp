@@ -49,13 +49,9 @@ ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   e.period = c.period;
   // A packet arrives at most the agreement delay after its slot; older ones are replays.
   e.max_age_slots = c.agreement_delay + 2;
-  if (c.delayed_exchange && c.extrapolate_missed) {
-    const ExchangeSchedule& sch = c.schedule;
+  if (c.delayed_exchange && c.extrapolate_missed)
     e.transmit_interval_slots =
-        sch.tdma
-            ? static_cast<int32_t>(std::llround(static_cast<double>(sch.count) * sch.period_s / sch.cycle_s))
-            : sch.period_cycles;
-  }
+        static_cast<int32_t>(std::llround(c.schedule.interval() / c.schedule.cycle_s));
   return e;
 }
 

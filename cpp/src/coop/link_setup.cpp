@@ -93,8 +93,7 @@ ExchangeTiming exchangeTiming(const LinkParams& p, int num_agents, double cycle_
     if (x.agreement_delay > kMaxAgreementDelay)
       throw std::invalid_argument(where + "link: a delay of " + std::to_string(x.agreement_delay) +
                                   " cycles exceeds " + std::to_string(kMaxAgreementDelay));
-    x.interval_s = p.tdma ? static_cast<double>(num_agents) / p.rate_hz
-                          : static_cast<double>(sch.period_cycles) * cycle_s;
+    x.interval_s = sch.interval();
     const double oldest = static_cast<double>(x.agreement_delay) * cycle_s + x.interval_s;
     x.stale_gain = std::min(1.0, delay_tolerance_s / oldest);
   } else if (transport_cycles > 0) {

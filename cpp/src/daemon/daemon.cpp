@@ -22,23 +22,27 @@ vehicle::VehicleActuationConfig loadActuation(const DaemonConfig& c, const contr
                                 : vehicle::loadVehicleActuation(c.vehicle_file);
 }
 
-}  // namespace
-
-std::unique_ptr<MessageAuth> loadMessageAuth(const DaemonConfig& c) {
+// The keys of security.key_file; `missing` says why the file is needed when none is named.
+std::map<std::uint32_t, KeyBytes> readKeys(const DaemonConfig& c, const char* missing) {
   const SecurityConfig& k = c.security;
-  if (k.key_file.empty())
-    throw std::invalid_argument(
-        c.source +
-        ": security.key_file: missing: uvmsd authenticates every command, navigation, "
-        "clock and partner message with the keys of this file (README \"Security "
-        "model\"; `uvmsctl keys generate`); --insecure exists for bench experiments only");
-  std::map<std::uint32_t, KeyBytes> keys;
+  if (k.key_file.empty()) throw std::invalid_argument(c.source + ": security.key_file: missing: " + missing);
   try {
-    keys = loadKeyFile(k.key_file);
+    return loadKeyFile(k.key_file);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(c.source + ": security.key_file: " + e.what() +
                                 " (README \"Security model\"; --insecure exists for bench experiments only)");
   }
+}
+
+constexpr const char* kAuthNeedsKeys =
+    "uvmsd authenticates every command, navigation, clock and partner message with the keys of this file "
+    "(README \"Security model\"; `uvmsctl keys generate`); --insecure exists for bench experiments only";
+
+// The message authentication of a daemon from its key file's keys: every sender it hears from must have
+// a key there, and itself; its boot counter; the tag length. Throws with the file and the problem.
+std::unique_ptr<MessageAuth> messageAuth(const DaemonConfig& c,
+                                         const std::map<std::uint32_t, KeyBytes>& keys) {
+  const SecurityConfig& k = c.security;
   std::vector<std::pair<std::uint32_t, std::string>> need = {{std::uint32_t(c.agent_id), "agent_id"},
                                                              {k.supervisor_id, "security.supervisor_id"},
                                                              {k.navigation_id, "security.navigation_id"}};
@@ -55,6 +59,8 @@ std::unique_ptr<MessageAuth> loadMessageAuth(const DaemonConfig& c) {
   auth->persistWindow(replayWindowFile(dir, std::uint32_t(c.agent_id)));
   return auth;
 }
+
+}  // namespace
 
 std::string checkConfiguration(const std::string& path) {
   const DaemonConfig c = loadDaemonConfig(path);
@@ -99,26 +105,26 @@ Daemon::Daemon(const DaemonConfig& config, const DaemonOptions& options) : cfg_(
   if (opt_.lockstep >= 0) cfg_.lockstep = opt_.lockstep == 1;
   if (opt_.lockstep == 0) cfg_.utc_clock = false;
   if (!opt_.key_file_override.empty()) cfg_.security.key_file = opt_.key_file_override;
-  if (opt_.insecure)
+  // The key file is read once: for the LCM messages' tags and for the compact packets of a link.
+  std::map<std::uint32_t, KeyBytes> keys;
+  if (opt_.insecure) {
     std::fprintf(stderr,
                  "uvmsd: WARNING: --insecure: LCM messages are NOT authenticated: anyone on the network can "
                  "command, steer and stop this vehicle. For bench experiments only.\n");
-  else
-    auth_ = loadMessageAuth(cfg_);
+  } else {
+    keys = readKeys(cfg_, kAuthNeedsKeys);
+    auth_ = messageAuth(cfg_, keys);
+  }
   if (cfg_.cooperation.enabled && !cfg_.lockstep && !cfg_.utc_clock)
     throw std::invalid_argument(
         cfg_.source + ": clock.mode: --monotonic: cooperation needs the shared utc or lockstep clock");
   if (cfg_.cooperation.enabled) {
-    std::map<std::uint32_t, crypto::KeyBytes> team_keys;
-    if (cfg_.cooperation.has_link) {
-      // The compact packets of a link carry their own tag: the team's keys, also with --insecure.
-      if (cfg_.security.key_file.empty())
-        throw std::invalid_argument(cfg_.source +
-                                    ": cooperation.link: the compact packets are signed with the keys of "
-                                    "security.key_file (needed also with --insecure)");
-      team_keys = loadKeyFile(cfg_.security.key_file);
-    }
-    agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_, &team_keys));
+    // The compact packets of a link carry their own tag: the team's keys, also with --insecure.
+    if (cfg_.cooperation.has_link && opt_.insecure)
+      keys = readKeys(cfg_,
+                      "cooperation.link signs its compact packets with the team's keys of this file, also "
+                      "with --insecure");
+    agent_ = std::make_unique<coop::CoopAgent>(agentConfig(cfg_, &keys));
     exchange_link_ = std::make_unique<HandoffLink>(handoff_);
     layer_ = std::make_unique<coop::AgentLayer>(*agent_, *exchange_link_);
   } else {

@@ -262,31 +262,25 @@ bool LcmIo::authenticate(const std::string& channel, const void* data, std::size
   return false;
 }
 
-void LcmIo::publishBytes(const std::string& channel, const void* data, std::size_t size) {
-  if (!auth_) {
-    lcm_->publish(channel, data, unsigned(size));
+void LcmIo::publishBytes(const std::string& channel, const void* data, std::size_t size, lcm::LCM* to) {
+  lcm::LCM& l = to ? *to : *lcm_;
+  if (!auth_ || isPacket(channel)) {  // a compact packet is signed already (compact_auth.hpp)
+    l.publish(channel, data, unsigned(size));
     return;
   }
   auth_->sign(channel, data, size, signed_);
-  lcm_->publish(channel, signed_.data(), unsigned(signed_.size()));
+  l.publish(channel, signed_.data(), unsigned(signed_.size()));
 }
 
 void LcmIo::publishExchange(const ExchangeRecord& r) {
-  lcm::LCM& l = link_lcm_ ? *link_lcm_ : *lcm_;
-  if (!auth_ || (!packet_channel_.empty() && packet_channel_ == r.channel)) {
-    l.publish(r.channel, r.data, unsigned(r.size));
-    return;
-  }
-  auth_->sign(r.channel, r.data, std::size_t(r.size), signed_);
-  l.publish(r.channel, signed_.data(), unsigned(signed_.size()));
+  publishBytes(r.channel, r.data, std::size_t(r.size), link_lcm_.get());
 }
 
 void LcmIo::handleRaw(const std::string& channel, const void* data, std::size_t size) noexcept {
   try {
     // A compact packet carries its own tag, verified with the slot by the agent's exchange
     // (compact_auth.hpp): it has no LCM trailer.
-    if (auth_ && !(isExchange(channel) && channel == packet_channel_) && !authenticate(channel, data, size))
-      return;
+    if (auth_ && !isPacket(channel) && !authenticate(channel, data, size)) return;
     // dispatch() leaves the reason of a failed decode in why_: such a message is malformed (so is one
     // with hostile content, counted where it is found).
     why_.clear();

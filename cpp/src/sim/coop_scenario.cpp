@@ -179,17 +179,11 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
 
   // Exchange timing from the link (link_setup.hpp): synchronous (the paper) on LCM memq:// or a model
   // link without delay and rate limit; otherwise the delayed exchange (agent.hpp).
-  const coop::LinkParams& lp = cfg_.link_model;
   const bool modelLink = cfg_.link != "memq";
-  coop::ExchangeTiming timing;
-  timing.exchange_timeout = cfg_.exchange_timeout;
-  if (modelLink)
-    timing = coop::exchangeTiming(lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0,
-                                  cfg_.delay_tolerance_s, cfg_.exchange_timeout,
-                                  cfg_.exchange_timeout_intervals, 0, where);
-  else
-    timing = coop::exchangeTiming(coop::linkProfile("ideal"), N, cfg_.dt, cfg_.policy.kind, false, 1.0,
-                                  cfg_.exchange_timeout, cfg_.exchange_timeout_intervals, 0, where);
+  const coop::LinkParams lp = modelLink ? cfg_.link_model : coop::linkProfile("ideal");  // memq: same cycle
+  const coop::ExchangeTiming timing = coop::exchangeTiming(
+      lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0, cfg_.delay_tolerance_s,
+      cfg_.exchange_timeout, cfg_.exchange_timeout_intervals, 0, where);
   const bool delayed = timing.delayed;
   agreementDelay_ = timing.agreement_delay;
   maxPacketBytes_ = timing.max_packet_bytes;

@@ -195,9 +195,7 @@ def run_hil_coop(args: argparse.Namespace) -> int:
         same = f.cooperative and args.kill_agent is None and link is None
         summ["simulation"] = f.simulation_difference() if same else None
         if f.bridge is not None:
-            from ..hil.link_bridge import params_yaml
-
-            summ["link"] = params_yaml(link)
+            summ["link"] = link.as_dict()
     except (RuntimeError, TimeoutError, ValueError) as e:
         error(f"{e} (daemon stderr in {args.out}/agent*/uvmsd.stderr)")
         return EXIT_ERROR

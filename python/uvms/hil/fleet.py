@@ -31,7 +31,7 @@ import lcm
 import numpy as np
 import yaml
 
-from .link_bridge import LinkBridgeProcess, link_url, params_yaml
+from .link_bridge import LinkBridgeProcess, link_url
 from .runner import CONFIG, DEFAULT_LCM, ROOT, HilVehicle, Lockstep, mean_pose
 from .vehicle import rpy_to_rot
 
@@ -259,7 +259,7 @@ class HilFleet:
                     **scenario.cooperation,
                 }
                 if link is not None:
-                    coop["link"] = {**params_yaml(link), "url": link_url(i)}
+                    coop["link"] = {**link.as_dict(), "url": link_url(i)}
             cfg = write_agent_config(self.template, d, a.agent_id, coop)
             v = HilVehicle(
                 backend=backend,

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from ..linkd import LINKD_AGENT_ID
@@ -19,21 +19,6 @@ def link_url(index: int) -> str:
     """The LCM network of vehicle `index`'s modem in a HIL run (multicast inside the run's private
     network namespace, a group of its own per vehicle)."""
     return f"udpm://239.255.77.{10 + index}:7668?ttl=0"
-
-
-def params_yaml(params) -> dict:
-    """The link parameters as a daemon configuration's cooperation.link keys."""
-    return {
-        "profile": params.profile,
-        "rate_hz": float(params.rate_hz),
-        "bitrate_bps": float(params.bitrate_bps),
-        "latency_s": float(params.latency_s),
-        "jitter_s": float(params.jitter_s),
-        "loss": float(params.loss),
-        "burst": float(params.burst),
-        "tdma": bool(params.tdma),
-        "seed": int(params.seed),
-    }
 
 
 class LinkBridgeProcess:
@@ -69,11 +54,14 @@ class LinkBridgeProcess:
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True, env=os.environ.copy()
         )
-        deadline = time.monotonic() + timeout_s
-        line = self.proc.stdout.readline()  # "uvms-linkd: ready" once subscribed
-        if "ready" not in line or time.monotonic() > deadline:
+        # "uvms-linkd: ready" once subscribed; a bridge that exits or hangs is an error, not a wait forever
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
+        line = self.proc.stdout.readline() if ready else ""
+        if "ready" not in line:
             self.proc.kill()
-            raise RuntimeError(f"uvms-linkd did not start (see {self.out / 'linkd.stderr'})")
+            raise RuntimeError(
+                f"uvms-linkd did not start within {timeout_s:g} s (see {self.out / 'linkd.stderr'})"
+            )
         self.running = True
 
     def on_ack(self, m) -> None:

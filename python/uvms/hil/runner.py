@@ -574,6 +574,7 @@ class Lockstep:
         # Other processes on this clock that acknowledge every tick (uvms.hil.link_bridge): launched
         # before the daemons, waited for like them.
         self.bridges: list = []
+        self.bridge_summaries: list[dict] = []  # their counters, at stop
 
     def _on_ack(self, channel, data):
         m = lockstep_t.decode(data)

@@ -84,6 +84,9 @@ struct ExchangeSchedule {
   // The transmission window of a control slot: every cycle: the slot itself; rate limited: the
   // period (counted from the phase); TDMA: the channel slot. One transmission per window.
   int32_t window(int32_t slot) const noexcept;
+  // Time between two transmissions of one agent [s]: the TDMA round (count channel slots), or the
+  // rate period (one cycle when every cycle is due).
+  double interval() const noexcept { return tdma ? count * period_s : period_cycles * cycle_s; }
   // End [s] of the window of `slot`: a TDMA message must have arrived by then.
   double windowEnd(int32_t slot) const noexcept;
 };

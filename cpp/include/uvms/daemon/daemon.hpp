@@ -42,10 +42,6 @@ struct DaemonOptions {
 // problem". Returns a one-line summary.
 std::string checkConfiguration(const std::string& path);
 
-// The message authentication of a daemon: its key file (every sender it hears from must have a key
-// there, and its own), its boot counter, the tag length. Throws with the file and the problem.
-std::unique_ptr<MessageAuth> loadMessageAuth(const DaemonConfig& c);
-
 class Daemon {
  public:
   Daemon(const DaemonConfig& config, const DaemonOptions& options);

@@ -96,10 +96,15 @@ class LcmIo {
   // exchange.
   bool senderAllowed(const std::string& channel, std::uint32_t sender) const noexcept;
   bool isExchange(const std::string& channel) const noexcept;  // COOP_<object>_*
+  // COOP_<object>_PKT over a link: a compact packet, which carries its own tag
+  bool isPacket(const std::string& channel) const noexcept {
+    return !packet_channel_.empty() && channel == packet_channel_;
+  }
   void saveWindow(bool sync) noexcept;  // the replay window to its file (warns on failure)
   bool authenticate(const std::string& channel, const void* data, std::size_t& size);
-  void publishBytes(const std::string& channel, const void* data, std::size_t size);  // signed if secure
-  void publishExchange(const ExchangeRecord& r);  // on the exchange's network; packets as they are
+  // Signed if secure (a compact packet as it is); on `to`, default the vehicle's network.
+  void publishBytes(const std::string& channel, const void* data, std::size_t size, lcm::LCM* to = nullptr);
+  void publishExchange(const ExchangeRecord& r);  // on the exchange's network
   void dispatch(const std::string& channel, const void* data, std::size_t size);
   void publishCycle(const CycleSample& s);
   void publishStatus(const CycleSample& s);
