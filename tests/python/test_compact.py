@@ -48,23 +48,25 @@ def bits(data: bytes, start: int, count: int) -> int:
 def test_header_and_first_field_sit_at_the_documented_bits():
     slot = 3 * 65536 + 1234
     p = coop.compact_encode("weighted", 200, 7, slot, xdot=np.array([1.0, -1.0, 0, 0, 0, 0]))
-    assert bits(p, 0, 4) == 1  # version
+    assert bits(p, 0, 4) == 2  # version
     assert bits(p, 4, 2) == 1  # weighted
     assert bits(p, 6, 3) == 0b100  # proposal only
     assert bits(p, 9, 8) == 200
     assert bits(p, 17, 8) == 7
     assert bits(p, 25, 16) == 1234  # slot mod 2^16
-    assert bits(p, 41, 12) == 4095  # linear x at max
-    assert bits(p, 53, 12) == 0  # linear y at min
+    assert bits(p, 41, 1) == 0  # fade goal (the compact_encode default: holding)
+    assert bits(p, 42, 14) == 0  # fade age
+    assert bits(p, 56, 12) == 4095  # linear x at max
+    assert bits(p, 68, 12) == 0  # linear y at min
 
 
 def test_sizes_add_up():
-    header, lin, ang, mu, scale, h = 41, 12, 12, 16, 12, 12
+    header, lin, ang, mu, scale, h = 41 + 1 + 14, 12, 12, 16, 12, 12
     mean = header + 3 * lin + 3 * ang + scale + 3
-    assert coop.compact_size("mean") == (mean + 7) // 8 + 4 == 20
-    assert coop.compact_size("weighted") == (mean + mu + 1 + 7) // 8 + 4 == 23
-    assert coop.compact_size("projected") == (mean + mu + 1 + 21 * h + 1 + 7) // 8 + 4 == 54
-    assert coop.compact_size("mean", tag_bytes=16) == 32
+    assert coop.compact_size("mean") == (mean + 7) // 8 + 4 == 22
+    assert coop.compact_size("weighted") == (mean + mu + 1 + 7) // 8 + 4 == 24
+    assert coop.compact_size("projected") == (mean + mu + 1 + 21 * h + 1 + 7) // 8 + 4 == 56
+    assert coop.compact_size("mean", tag_bytes=16) == 34
     for policy in ("mean", "weighted", "projected"):
         assert coop.lcm_exchange_size(policy, 16) == coop.encoded_size(
             policy
@@ -73,4 +75,4 @@ def test_sizes_add_up():
         assert len(p) == coop.compact_size(policy, position=True)
     rows = coop.exchange_link_budget()
     assert [(r["encoding"], r["policy"]) for r in rows][:2] == [("lcm", "mean"), ("lcm", "weighted")]
-    assert rows[3]["bytes"] == 20 and rows[3]["air_s"][64] == 20 * 8 / 64
+    assert rows[3]["bytes"] == 22 and rows[3]["air_s"][64] == 22 * 8 / 64

@@ -21,6 +21,14 @@ namespace {
 // acting over an upper bound R of the distance from the vehicle origin to the tool (mount, every
 // segment, tool offset); mu of algorithm.md 8.3 step 3 between mu0 and mu0 + |xref| + |xstar| with both
 // twists within these bounds; slot numbers at most one exchange timeout ahead of the receiver's.
+FadeTiming fadeTimingOf(const AgentConfig& c) noexcept {
+  FadeTiming t;
+  if (!(c.period > 0.0)) return t;
+  t.lead = static_cast<int32_t>(std::ceil(std::max(0.0, c.fade_lead) / c.period - 1e-9));
+  t.ramp = static_cast<int32_t>(std::llround(std::max(0.0, c.transition_time) / c.period));
+  return t;
+}
+
 ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   ExchangeConfig e;
   e.object = c.object;
@@ -49,6 +57,7 @@ ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   e.period = c.period;
   // A packet arrives at most the agreement delay after its slot; older ones are replays.
   e.max_age_slots = c.agreement_delay + 2;
+  e.fade_timing = fadeTimingOf(c);
   if (c.delayed_exchange && c.extrapolate_missed)
     e.transmit_interval_slots =
         static_cast<int32_t>(std::llround(c.schedule.interval() / c.schedule.cycle_s));
@@ -85,6 +94,19 @@ void checkTiming(const AgentConfig& c, const std::string& where) {
     throw std::invalid_argument(where + "estimate_time_constant must be finite and > 0");
   if (c.schedule.count < 1 || c.schedule.index < 0 || c.schedule.index >= c.schedule.count)
     throw std::invalid_argument(where + "schedule: index must be in 0..count-1");
+  if (c.delayed_exchange) {
+    if (!c.compact)
+      throw std::invalid_argument(where +
+                                  "the delayed exchange sends compact packets (compact must be true)");
+    if (!(std::isfinite(c.fade_lead) && c.fade_lead >= 0.0))
+      throw std::invalid_argument(where + "fade_lead must be finite and >= 0");
+    // A packet carries the age of a decision up to kCompactMaxFadeAge slots: its ramp must be over by then.
+    const double longest = (c.fade_lead + c.transition_time) / c.period;
+    if (longest >= kCompactMaxFadeAge)
+      throw std::invalid_argument(where + "fade_lead + transition_time is " + std::to_string(longest) +
+                                  " control periods, a compact packet carries fade decisions up to " +
+                                  std::to_string(kCompactMaxFadeAge) + " (a longer period or shorter fades)");
+  }
 }
 
 // The correction c = [dp; dr] of an estimate, applied at the object's own origin: p + dp, exp(dr) R (a
@@ -180,6 +202,7 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   vRaw_ = Vector::Zero(6);
   cyc_.qdot = Vector::Zero(nq);
   cyc_.ydot = Vector::Zero(m.dof());
+  fadeTiming_ = fadeTimingOf(cfg);
   if (cfg.delayed_exchange) {  // start in the object hold; fade in when every partner has been heard
     fadeStart_ = fadeGoal_ = 0.0;
     cyc_.fade = 0.0;
@@ -462,6 +485,11 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
   pk.mu = cyc_.mu;
   pk.scale = cyc_.own_scale;
   pk.H = cyc_.H;
+  const FadeDecision& fd = ownFade_.newest();
+  pk.fade_goal = fd.goal;
+  pk.fade_age = fd.decided == FadeDecision::kNever
+                    ? kCompactMaxFadeAge
+                    : static_cast<int>(std::min<int64_t>(int64_t(slot) - fd.decided, kCompactMaxFadeAge));
   pk.has_position = pos;
   pk.position = ctrl_->data().state.wTv.translation();
   pk.has_estimate = est;
@@ -509,6 +537,22 @@ void CoopAgent::updateFade() noexcept {
       silentAge = age;
     }
   }
+  cyc_.silent_partner = silent;
+  cyc_.silent_age = silentAge;
+  if (delayed()) {
+    // Announced ahead (fade_plan.hpp): decide when the last ramp is over, apply the team's factor.
+    if (ownFade_.settled(slot, fadeTiming_) && ownFade_.newest().goal != (silent < 0))
+      ownFade_.decide(slot, silent < 0);
+    const double before = cyc_.fade;
+    cyc_.fade = exchange_->commonFade(slot, ownFade_.at(slot, fadeTiming_));
+    if (cyc_.fade >= 1.0)
+      cyc_.mode = CoopMode::Cooperating;
+    else if (cyc_.fade <= 0.0)
+      cyc_.mode = CoopMode::HoldingObject;
+    else if (cyc_.fade != before)
+      cyc_.mode = cyc_.fade < before ? CoopMode::FadingOut : CoopMode::FadingIn;
+    return;
+  }
   const double goal = silent >= 0 ? 0.0 : 1.0;
   if (goal != fadeGoal_) {
     fadeStart_ = cyc_.fade;
@@ -523,8 +567,6 @@ void CoopAgent::updateFade() noexcept {
     cyc_.mode = cyc_.fade <= 0.0 ? CoopMode::HoldingObject : CoopMode::FadingOut;
   else
     cyc_.mode = cyc_.fade >= 1.0 ? CoopMode::Cooperating : CoopMode::FadingIn;
-  cyc_.silent_partner = silent;
-  cyc_.silent_age = silentAge;
 }
 
 Status CoopAgent::retune() noexcept {
@@ -577,8 +619,9 @@ Status CoopAgent::coordinate() noexcept {
     s = outputScale(qdotRaw_, vRaw_, qdotMax_, vMax_, si);
     if (!ok(s)) return fail(s);
   }
-  // The fade factor enters the scale that the partners see, so they fade together with this agent.
-  cyc_.own_scale = cyc_.fade * si;
+  // Synchronous: the fade factor enters the scale that the partners see, so they fade together with
+  // this agent. Delayed: the fade travels as announced decisions and is applied in finish().
+  cyc_.own_scale = delayed() ? si : cyc_.fade * si;
   s = exchange_->packScale(cyc_.slot, cyc_.own_scale);
   if (!ok(s)) return fail(s);
   if (!delayed()) keepOwnScale();
@@ -598,14 +641,7 @@ Status CoopAgent::sendScale(Link& link, double t) noexcept {
   if (delayed()) {
     // A due cycle sends its proposal and its scale; only what was sent is combined (by everybody).
     if (!cfg_.schedule.due(cyc_.slot)) return Status::Ok;
-    if (cfg_.compact) return sendPacket(link, t);
-    Status s = link.send(exchange_->twistChannel().c_str(), exchange_->proposalBytes(),
-                         exchange_->proposalSize(), t);
-    if (!ok(s)) return s;
-    keepOwnProposal(cyc_.slot);
-    s = link.send(exchange_->scaleChannel().c_str(), exchange_->scaleBytes(), exchange_->scaleSize(), t);
-    if (ok(s)) keepOwnScale();
-    return s;
+    return sendPacket(link, t);
   }
   // Without output scaling the fade still travels as the scale (it is what keeps the agents together).
   return link.send(exchange_->scaleChannel().c_str(), exchange_->scaleBytes(), exchange_->scaleSize(), t);
@@ -625,7 +661,8 @@ Status CoopAgent::finish() noexcept {
   // Delayed exchange too: the scale every agent applies is the min of the SENT scales of the combined
   // slot, own included, so that all scale alike (an own scale applied at once would make this agent's
   // object twist differ from its partners' for the agreement delay, which the object does not allow).
-  const double s = exchange_->commonScale(combined, own);
+  double s = exchange_->commonScale(combined, own);
+  if (delayed()) s *= cyc_.fade;  // the team's announced factor of this slot (updateFade)
   cyc_.scale = s;
   const int nq = ctrl_->model().nq();
   cyc_.qdot = s * qdotRaw_;

@@ -1,5 +1,6 @@
 #include "uvms/coop/compact.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -7,7 +8,7 @@ namespace uvms::coop {
 
 namespace {
 
-constexpr int kHeaderBits = 4 + 2 + 3 + 8 + 8 + 16;
+constexpr int kHeaderBits = 4 + 2 + 3 + 8 + 8 + 16 + 1 + kCompactFadeAgeBits;
 
 int policyCode(PolicyKind p) noexcept {
   return p == PolicyKind::Mean ? 0 : p == PolicyKind::Weighted ? 1 : 2;
@@ -215,6 +216,8 @@ int encodeCompact(const CompactLayout& l, PolicyKind p, const CompactPacket& in,
   w.put(std::uint32_t(in.agent_id), 8);
   w.put(in.seq, 8);
   w.put(std::uint32_t(in.slot) & 0xffffu, 16);
+  w.put(in.fade_goal, 1);
+  w.put(std::uint32_t(std::clamp(in.fade_age, 0, kCompactMaxFadeAge)), kCompactFadeAgeBits);
   std::uint32_t flags = 0;
   // The flag bits in wire order (one per present group), written after the blocks.
   std::uint32_t wire[8];
@@ -286,6 +289,8 @@ CompactStatus decodeCompact(const CompactLayout& l, PolicyKind p, const std::uin
   d.agent_id = int(r.get(8));
   d.seq = std::uint8_t(r.get(8));
   d.slot = unwrapSlot(std::uint16_t(r.get(16)), expectedSlot < 0 ? 0 : expectedSlot);
+  d.fade_goal = r.get(1);
+  d.fade_age = int(r.get(kCompactFadeAgeBits));
   std::uint32_t groups[8];
   int nGroups = 0;
   if (d.has_proposal) {

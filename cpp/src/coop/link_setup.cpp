@@ -96,6 +96,10 @@ ExchangeTiming exchangeTiming(const LinkParams& p, int num_agents, double cycle_
     x.interval_s = sch.interval();
     const double oldest = static_cast<double>(x.agreement_delay) * cycle_s + x.interval_s;
     x.stale_gain = std::min(1.0, delay_tolerance_s / oldest);
+    // A fade decision is in the next transmission and in the kFadeLeadLosses after it: heard by a partner
+    // before its ramp starts unless that many transmissions in a row are lost (fade_plan.hpp).
+    x.fade_lead = static_cast<double>(kFadeLeadLosses + 1) * x.interval_s +
+                  static_cast<double>(x.agreement_delay) * cycle_s;
   } else if (transport_cycles > 0) {
     x.agreement_delay = transport_cycles;  // every cycle, no delay: the next cycle's (as LCM between daemons)
   }

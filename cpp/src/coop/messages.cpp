@@ -378,8 +378,16 @@ Verdict Exchange::receivePacket(const uint8_t* data, int size) noexcept {
     const Verdict v = storeEstimate(s, id, seq, e);
     if (v != Verdict::Accepted) return v;
   }
+  s.fade.hear(seq, pk.fade_age, pk.fade_age >= kCompactMaxFadeAge, pk.fade_goal);
   s.newestPacketSeq = std::max(s.newestPacketSeq, seq);
   return Verdict::Accepted;
+}
+
+double Exchange::commonFade(int32_t k, double own) const noexcept {
+  double c = own;
+  for (int i = 0; i < numPartners_; ++i)
+    c = std::min(c, slots_[static_cast<std::size_t>(i)].fade.at(k, cfg_.fade_timing));
+  return c;
 }
 
 int Exchange::partnerIndex(int id) const noexcept {
@@ -741,7 +749,14 @@ void Exchange::extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p)
   const std::size_t r2 = static_cast<std::size_t>(i2 % kExchangeHistory);
   const int32_t gap = newest - s.proposalSeq[r2];
   if (gap <= 0 || gap > 2 * interval) return;
-  p.xdot += (p.xdot - s.proposals[r2].xdot) * (static_cast<double>(horizon) / static_cast<double>(gap));
+  const Vector6& older = s.proposals[r2].xdot;
+  const double largest = std::max(p.xdot.norm(), older.norm());
+  p.xdot += (p.xdot - older) * (static_cast<double>(horizon) / static_cast<double>(gap));
+  // Never faster than the newer two: a proposal that rose to a saturated one (the start, a phase
+  // change) would be carried past it (measured: twice the partner's speed for 8 s after the start,
+  // 0.35 m of object stretch instead of 49 mm over the acoustic link's seed 8).
+  const double n = p.xdot.norm();
+  if (n > largest) p.xdot *= largest / n;
   ++counters_.extrapolated;
 }
 

@@ -567,6 +567,7 @@ coop::AgentConfig agentConfig(const DaemonConfig& c, const std::map<std::uint32_
       a.compact = true;
       a.max_packet_bytes = x.max_packet_bytes;
       a.stale_gain = x.stale_gain;
+      a.fade_lead = x.fade_lead;
     }
   }
   return a;

@@ -189,6 +189,7 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   maxPacketBytes_ = timing.max_packet_bytes;
   staleGain_ = timing.stale_gain;
   exchangeTimeout_ = timing.exchange_timeout;
+  fadeLead_ = timing.fade_lead;
 
   // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
   // at the object start pose rotated by grasp_yaw about the object z axis.
@@ -217,6 +218,7 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
       ac.compact = true;
       ac.max_packet_bytes = maxPacketBytes_;
       ac.stale_gain = staleGain_;
+      ac.fade_lead = fadeLead_;
       // One process, no secret to keep: every agent's key is generated from its id (the packets carry
       // real tags, so sizes, air time and the receivers' checks are those of the vehicles).
       for (const ScenarioAgent& sa : cfg_.agents) {

@@ -336,16 +336,17 @@ TEST(Compact, SlotUnwrapsToTheNearestAcrossTwoToTheSixteen) {
 
 TEST(Compact, SizesMatchCompactSizeAndTheDocumentedLayout) {
   const CompactLayout l;
-  // Header 41 bits; mean proposal 3 x 12 + 3 x 12 + 12 + 3 flag bits; + mu 16 + 1; + H 21 x 12 + 1.
-  EXPECT_EQ(compactSize(l, PolicyKind::Mean, true, false, false), (41 + 87 + 7) / 8 + 4);
-  EXPECT_EQ(compactSize(l, PolicyKind::Mean, true, false, false), 20);
-  EXPECT_EQ(compactSize(l, PolicyKind::Weighted, true, false, false), 23);
-  EXPECT_EQ(compactSize(l, PolicyKind::Projected, true, false, false), 54);
-  EXPECT_EQ(compactSize(l, PolicyKind::Mean, false, true, false), (41 + 73 + 7) / 8 + 4);
-  EXPECT_EQ(compactSize(l, PolicyKind::Mean, false, false, true), (41 + 72 + 51 + 2 + 7) / 8 + 4);
+  // Header 41 bits + the fade decision 1 + 14; mean proposal 3 x 12 + 3 x 12 + 12 + 3 flag bits; + mu 16
+  // + 1; + H 21 x 12 + 1.
+  EXPECT_EQ(compactSize(l, PolicyKind::Mean, true, false, false), (56 + 87 + 7) / 8 + 4);
+  EXPECT_EQ(compactSize(l, PolicyKind::Mean, true, false, false), 22);
+  EXPECT_EQ(compactSize(l, PolicyKind::Weighted, true, false, false), 24);
+  EXPECT_EQ(compactSize(l, PolicyKind::Projected, true, false, false), 56);
+  EXPECT_EQ(compactSize(l, PolicyKind::Mean, false, true, false), (56 + 73 + 7) / 8 + 4);
+  EXPECT_EQ(compactSize(l, PolicyKind::Mean, false, false, true), (56 + 72 + 51 + 2 + 7) / 8 + 4);
   CompactLayout l16 = l;
   l16.tag_bytes = 16;
-  EXPECT_EQ(compactSize(l16, PolicyKind::Mean, true, false, false), 32);
+  EXPECT_EQ(compactSize(l16, PolicyKind::Mean, true, false, false), 34);
   l16.tag_bytes = 3;
   EXPECT_EQ(compactSize(l16, PolicyKind::Mean, true, false, false), -1);
   for (PolicyKind pk : kAll)
@@ -384,7 +385,7 @@ TEST(Compact, DamagedPacketsAreRejected) {
   EXPECT_EQ(decodeCompact(l, PolicyKind::Mean, good.data(), int(good.size()), 1000, out),
             CompactStatus::WrongPolicy);
   auto v = good;
-  v[0] = std::uint8_t((v[0] & 0x0f) | 0x20);  // version 2
+  v[0] = std::uint8_t((v[0] & 0x0f) | 0x10);  // version 1 (before the fade decision)
   EXPECT_EQ(decodeCompact(l, PolicyKind::Weighted, v.data(), int(v.size()), 1000, out),
             CompactStatus::WrongVersion);
   v = good;
@@ -635,4 +636,29 @@ TEST(CompactAuth, HotPathIsAllocationFree) {
     EXPECT_EQ(count.count(), 0u);
   }
   EXPECT_EQ(accepted, 50);  // each once: the second receive is a replay
+}
+
+TEST(Compact, FadeDecisionRidesInEveryPacketAndItsAgeIsClamped) {
+  const CompactLayout l;
+  for (int mask = 0; mask < 8; ++mask) {
+    CompactPacket in;
+    in.slot = 40000;
+    in.has_proposal = mask & 1;
+    in.has_position = mask & 2;
+    in.has_estimate = mask & 4;
+    in.fade_goal = mask % 2 == 0;
+    in.fade_age = 1234 + mask;
+    const auto b = encode(l, PolicyKind::Weighted, in);
+    CompactPacket out;
+    ASSERT_EQ(decodeCompact(l, PolicyKind::Weighted, b.data(), int(b.size()), 40000, out), CompactStatus::Ok);
+    EXPECT_EQ(out.fade_goal, in.fade_goal);
+    EXPECT_EQ(out.fade_age, in.fade_age);
+  }
+  CompactPacket in;
+  in.fade_goal = true;
+  in.fade_age = kCompactMaxFadeAge + 500;  // older than the wire carries: clamped, never wrapped
+  const auto b = encode(l, PolicyKind::Mean, in);
+  CompactPacket out;
+  ASSERT_EQ(decodeCompact(l, PolicyKind::Mean, b.data(), int(b.size()), 0, out), CompactStatus::Ok);
+  EXPECT_EQ(out.fade_age, kCompactMaxFadeAge);
 }

@@ -62,7 +62,7 @@ TEST(LinkSetup, APacketThatDoesNotFitIsAClearError) {
     exchangeTiming(p, 2, 0.01, PolicyKind::Weighted, true, 1.0, 0.5, 4.0, 0, "scenario: ");
     FAIL() << "no error";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("scenario: link: a proposal packet of 23 bytes does not fit"),
+    EXPECT_NE(std::string(e.what()).find("scenario: link: a proposal packet of 24 bytes does not fit"),
               std::string::npos)
         << e.what();
   }

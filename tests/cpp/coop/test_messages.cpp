@@ -502,17 +502,21 @@ TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
       return out[0].xdot(0);
     };
     const double step = 1.0 / 4095.0;  // the compact linear field's resolution (+-1 m/s, 12 bits)
-    send(0, true, 0.1);
+    send(0, true, 0.4);
     send(200, true, 0.2);
     EXPECT_NEAR(combinedX(399), 0.2, step);  // the next transmission (slot 400) is not due yet
-    const double extrapolated = interval > 0 ? 0.3 : 0.2;
+    const double extrapolated = interval > 0 ? 0.0 : 0.2;
     EXPECT_NEAR(combinedX(450), extrapolated, step);  // slot 400 missed: one interval along the slope
-    EXPECT_NEAR(combinedX(1000), interval > 0 ? 0.4 : 0.2, step);  // at most two intervals
+    EXPECT_NEAR(combinedX(1000), interval > 0 ? -0.2 : 0.2, 3 * step);  // at most two intervals
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
     send(600, false, 0.0);  // a packet without a proposal: the sender held 0.2, and so does b
     EXPECT_NEAR(combinedX(700), 0.2, step);
     send(800, true, 0.5);  // heard again: exactly what was sent
     EXPECT_NEAR(combinedX(900), 0.5, step);
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
+    // A rising proposal is carried on at most at its newest size (never faster than the partner was).
+    send(1000, true, 0.7);
+    EXPECT_NEAR(combinedX(1250), 0.7, step);  // 0.9 along the slope
+    EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 3u : 0u);
   }
 }

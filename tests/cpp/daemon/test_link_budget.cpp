@@ -26,7 +26,7 @@ TEST(LinkBudget, TableRowsAndAirTimes) {
   EXPECT_EQ(rows[3].policy, coop::PolicyKind::Mean);
   EXPECT_EQ(rows[3].tag_bytes, 4);
   EXPECT_EQ(rows[3].bytes, coop::compactSize(l, coop::PolicyKind::Mean, true, false, false));
-  EXPECT_EQ(rows[5].bytes, 54);
-  EXPECT_DOUBLE_EQ(rows[5].air_s[2], 54 * 8 / 5400.0);
+  EXPECT_EQ(rows[5].bytes, 56);
+  EXPECT_DOUBLE_EQ(rows[5].air_s[2], 56 * 8 / 5400.0);
   for (int i = 0; i < 3; ++i) EXPECT_LT(rows[std::size_t(3 + i)].bytes * 2, rows[std::size_t(i)].bytes);
 }

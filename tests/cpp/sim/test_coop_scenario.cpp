@@ -310,7 +310,8 @@ TEST(CoopScenario, DelayedExchangeAgreesInEveryCycle) {
   for (const AgentMetrics& am : ma.agent) {
     EXPECT_LE(am.final_position_error_m, 0.5e-3);
     EXPECT_LE(am.final_orientation_error_rad, 0.5e-3);
-    EXPECT_NEAR(am.time_in_hold_s, 0.5, 0.02);  // until the first message of the partner arrived
+    // Until the first message of the partner arrived, and the fade-in it starts is announced ahead.
+    EXPECT_NEAR(am.time_in_hold_s, 0.5 + a.fadeLead(), 0.02);
   }
   EXPECT_GT(mb.max_object_stretch_m, 10.0 * ma.max_object_stretch_m);
   EXPECT_GE(mb.agent[0].time_to_1cm_s, ma.agent[0].time_to_1cm_s);

@@ -50,6 +50,7 @@
 
 #include "uvms/control/controller.hpp"
 #include "uvms/coop/compact.hpp"
+#include "uvms/coop/fade_plan.hpp"
 #include "uvms/coop/link.hpp"
 #include "uvms/coop/link_model.hpp"
 #include "uvms/coop/messages.hpp"
@@ -85,9 +86,11 @@ const char* lawName(Law l) noexcept;
 //   HoldingObject  c = 0: the agent commands zero output (arm stopped, vehicle velocity 0; the daemon
 //                  then holds the vehicle's pose), so the object is not moved and the grasp not pulled
 //   FadingIn       every partner is back: c ramps 0 -> 1
-// The factor c multiplies the agent's own output scale s_i before it is sent, so the common scale
-// min_j s_j fades every agent that still hears this one at the same time (the realised object twists
-// stay equal during the fade).
+// Synchronous exchange: the factor c multiplies the agent's own output scale s_i before it is sent, so
+// the common scale min_j s_j fades every agent that still hears this one at the same time (the realised
+// object twists stay equal during the fade). Delayed exchange: every agent announces the decisions that
+// start its ramps ahead of time (fade_plan.hpp) and all apply the min of the announced factors; the mode
+// then reports that team factor (a partner's announced fade-out fades this agent too).
 enum class CoopMode { Cooperating = 0, FadingOut = 1, HoldingObject = 2, FadingIn = 3 };
 const char* coopModeName(CoopMode m) noexcept;
 
@@ -133,6 +136,11 @@ struct AgentConfig {
   // A partner's transmission lost: extrapolate its proposal along the slope of its newest two to the
   // slot of the lost one instead of holding the newest (messages.hpp ExchangeConfig; false: hold).
   bool extrapolate_missed = true;
+  // Delayed exchange: the cooperation factor c is not sent as a number but as the decision that starts
+  // its ramp (fade_plan.hpp, "fades announced ahead"): a ramp starts fade_lead seconds after the decision
+  // and lasts transition_time; every agent applies min over the team's announced factors of its slot.
+  // link_setup.hpp derives fade_lead from the link (a few transmission intervals).
+  double fade_lead = 0.0;
   // Factor on the common velocity of the delayed exchange (0, 1]: the older the information the team
   // acts on, the more slowly it acts (the scenario derives it from the link: delay_tolerance_s over
   // the oldest a combined proposal can be), so the delayed loop stays damped.
@@ -283,6 +291,8 @@ class CoopAgent {
   int32_t firstSlot_ = -1, lastSlot_ = -1, lastPositionSlot_ = -1;
   double fadeStart_ = 1.0, fadeGoal_ = 1.0;  // current ramp of c (algorithm.md 3.5, from the current c)
   int32_t fadeSlot_ = 0;                     // slot at which that ramp started
+  FadeHistory ownFade_;                      // delayed exchange: own announced decisions (fade_plan.hpp)
+  FadeTiming fadeTiming_;
   Vector qdotMax_;
   Vector vMax_;
   Vector qdotRaw_;

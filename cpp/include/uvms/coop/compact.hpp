@@ -10,13 +10,17 @@
 //
 // Wire format (bits, most significant first, no byte alignment until the end):
 //   version (4, kCompactVersion) | policy (2: 0 mean, 1 weighted, 2 projected) |
-//   has_proposal (1) | has_position (1) | has_estimate (1) | agent id (8) | seq (8) | slot mod 2^16 (16)
+//   has_proposal (1) | has_position (1) | has_estimate (1) | agent id (8) | seq (8) | slot mod 2^16 (16) |
+//   fade goal (1) | fade age (kCompactFadeAgeBits)
 //   proposal:  linear xdot (3 x linear) | angular xdot (3 x angular) | [mu (weighted, projected)] |
 //              scale | [upper triangle of H, row-major (21 x h) (projected)]
 //   position:  3 x position
 //   estimate:  3 x estimate_position | 3 x estimate_rotation (rotation vector, axis * angle)
 //   saturation flags: one bit per field group present, in the order above
 //   zero bits up to the next byte | tag (tag_bytes, compact_auth.hpp; encodeCompact leaves it zero)
+// The fade plan (fade_plan.hpp) rides in every packet, whatever blocks it carries: the goal of the
+// sender's newest cooperation-factor decision and the slots since it, clamped to kCompactMaxFadeAge (a
+// decision that old has finished its ramp: fade_plan.hpp's lead and ramp are validated to be shorter).
 // seq is the sender's message counter mod 256 (loss accounting: a gap of n means n - 1 packets lost).
 // The slot is sent mod 2^16 and unwrapped by the receiver to the full slot nearest its own expected slot
 // (unwrapSlot); a partner's slot is never 2^15 slots away from the receiver's (the replay window of
@@ -38,11 +42,13 @@
 
 namespace uvms::coop {
 
-inline constexpr int kCompactVersion = 1;
+inline constexpr int kCompactVersion = 2;
+inline constexpr int kCompactFadeAgeBits = 14;
+inline constexpr int kCompactMaxFadeAge = (1 << kCompactFadeAgeBits) - 1;
 inline constexpr int kCompactMinTagBytes = 4, kCompactMaxTagBytes = 16, kCompactDefaultTagBytes = 4;
 // Largest packet of any valid layout: header, every block at 32 bits a number, flags, the longest tag.
 inline constexpr int kCompactMaxBytes =
-    (41 + 32 * (6 + 1 + 1 + 21 + 3 + 6) + 8 + 7) / 8 + kCompactMaxTagBytes;
+    (41 + 1 + kCompactFadeAgeBits + 32 * (6 + 1 + 1 + 21 + 3 + 6) + 8 + 7) / 8 + kCompactMaxTagBytes;
 
 // value <-> integer k in [0, 2^bits - 1], value = min + k * step, step = (max - min) / (2^bits - 1).
 // Both ends are exact; for a range symmetric about 0 zero is not (it decodes to +-step/2).
@@ -95,9 +101,11 @@ enum CompactFlag : std::uint32_t {
 };
 
 struct CompactPacket {
-  int agent_id = 0;       // 0 .. 255 (the sender id of the authentication: compact_auth.hpp)
-  std::uint8_t seq = 0;   // the sender's message counter mod 256
-  std::int32_t slot = 0;  // >= 0; sent mod 2^16
+  int agent_id = 0;        // 0 .. 255 (the sender id of the authentication: compact_auth.hpp)
+  std::uint8_t seq = 0;    // the sender's message counter mod 256
+  std::int32_t slot = 0;   // >= 0; sent mod 2^16
+  bool fade_goal = false;  // the sender's newest fade decision (fade_plan.hpp): true = cooperate
+  int fade_age = 0;        // slots since that decision, >= 0 (clamped to kCompactMaxFadeAge on the wire)
   bool has_proposal = false;
   Vector6 xdot = Vector6::Zero();  // [linear (m/s); angular (rad/s)]
   double mu = 1.0;                 // weighted and projected policies only

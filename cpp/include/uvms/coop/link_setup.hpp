@@ -4,7 +4,7 @@
 //   applyOverrides   command-line overrides (--latency, --loss, --bitrate, --seed), with the profile's
 //                    burstiness kept valid and TDMA slots grown to carry a packet past a longer latency;
 //   exchangeTiming   the delayed exchange (agent.hpp) the link needs: agreement delay d, largest packet,
-//                    stale gain, transmission interval and exchange timeout.
+//                    stale gain, transmission interval, exchange timeout and fade lead.
 #pragma once
 
 #include <cstdint>
@@ -47,7 +47,11 @@ struct ExchangeTiming {
   double stale_gain = 1.0;        // common velocity scale for the age of what is combined (agent.hpp)
   double interval_s = 0.0;        // how often one agent transmits
   double exchange_timeout = 0.0;  // a partner silent longer: fade into the object hold
+  double fade_lead = 0.0;         // s from a fade decision to its ramp (agent.hpp, fade_plan.hpp)
 };
+// Transmissions in a row that may be lost while a fade decision still reaches the partners before its
+// ramp starts (the acoustic profile loses in bursts of two on average).
+inline constexpr int kFadeLeadLosses = 2;
 
 // transport_cycles: control cycles a message needs on top of the link model's delay before the
 // receiver's cycle can use it (0 in the simulator, where a message sent in cycle k can be received in

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "uvms/coop/fade_plan.hpp"
 #include "uvms/core/status.hpp"
 #include "uvms/core/types.hpp"
 #include "uvms/crypto/hmac.hpp"
@@ -174,9 +175,12 @@ struct ExchangeConfig {
   // its newest two, to the slot of that missed transmission (at most extrapolate_intervals intervals
   // past the newest): the sender combined its new proposal, and a held one would stretch the object by
   // the whole change of that proposal times the interval. Without a loss nothing is extrapolated, so
-  // every agent still combines the same numbers.
+  // every agent still combines the same numbers. An extrapolated proposal is never larger (norm) than
+  // the larger of the two it comes from.
   int32_t transmit_interval_slots = 0;
   int extrapolate_intervals = 2;
+  // Compact: the timing of the fades every packet announces (fade_plan.hpp).
+  FadeTiming fade_timing;
 };
 
 class Exchange {
@@ -237,6 +241,9 @@ class Exchange {
   // Common output scale factor of slot seq: min of own and every partner's factor of that slot,
   // chosen as in gather() (held ones counted; a partner never heard from does not lower it).
   double commonScale(int32_t seq, double ownScale) noexcept;
+  // Compact: the cooperation factor of slot k, min of own and of every partner's announced fade
+  // (fade_plan.hpp; a partner never heard from holds: 0).
+  double commonFade(int32_t k, double own) const noexcept;
 
   // Number of partners whose proposal / scale of slot seq has been accepted (and is still kept).
   int freshProposals(int32_t seq) const noexcept;
@@ -277,6 +284,7 @@ class Exchange {
     std::array<int32_t, kExchangeHistory> positionSeq{};
     int64_t numEstimates = 0;
     int32_t newestPacketSeq = -1;  // newest accepted packet of any content (compact packets)
+    FadeHistory fade;              // its announced fade decisions (compact packets)
     PartnerEstimate estimate{};    // the newest (the shared estimate uses only that)
     const Proposal& newest() const noexcept {
       return proposals[static_cast<std::size_t>((numProposals - 1) % kExchangeHistory)];

@@ -214,6 +214,7 @@ class CoopScenario {
   // exchange timeout they use [s].
   int agreementDelay() const noexcept { return agreementDelay_; }
   double exchangeTimeout() const noexcept { return exchangeTimeout_; }
+  double fadeLead() const noexcept { return fadeLead_; }
   // Delayed exchange: the largest compact packet one transmission may carry (0: no limit).
   int maxPacketBytes() const noexcept { return maxPacketBytes_; }
   double staleGain() const noexcept { return staleGain_; }
@@ -249,6 +250,7 @@ class CoopScenario {
   int maxPacketBytes_ = 0;
   double staleGain_ = 1.0;  // delayed exchange: what one transmission may carry (0: no limit)
   double exchangeTimeout_ = 0.5;
+  double fadeLead_ = 0.0;
   std::vector<Vector> prevYdot_;
   Vector6 prevXc_ = Vector6::Zero();
   std::vector<int> lastAbove1cm_;  // per agent: last step with |e_p| >= 1 cm (-1: none)
