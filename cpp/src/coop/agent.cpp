@@ -15,12 +15,7 @@ namespace uvms::coop {
 
 namespace {
 
-// Bounds of a plausible partner proposal, from this agent's own configuration (the team shares the
-// vehicle model, its velocity limits and the policy): twice the largest object twist a vehicle could
-// realise, its linear and angular velocity limits plus every joint at its speed limit, each rotation
-// acting over an upper bound R of the distance from the vehicle origin to the tool (mount, every
-// segment, tool offset); mu of algorithm.md 8.3 step 3 between mu0 and mu0 + |xref| + |xstar| with both
-// twists within these bounds; slot numbers at most one exchange timeout ahead of the receiver's.
+// The fade timing in slots (fade_plan.hpp): the lead rounded up, so a decision is never applied early.
 FadeTiming fadeTimingOf(const AgentConfig& c) noexcept {
   FadeTiming t;
   if (!(c.period > 0.0)) return t;
@@ -29,6 +24,12 @@ FadeTiming fadeTimingOf(const AgentConfig& c) noexcept {
   return t;
 }
 
+// Bounds of a plausible partner proposal, from this agent's own configuration (the team shares the
+// vehicle model, its velocity limits and the policy): twice the largest object twist a vehicle could
+// realise, its linear and angular velocity limits plus every joint at its speed limit, each rotation
+// acting over an upper bound R of the distance from the vehicle origin to the tool (mount, every
+// segment, tool offset); mu of algorithm.md 8.3 step 3 between mu0 and mu0 + |xref| + |xstar| with both
+// twists within these bounds; slot numbers at most one exchange timeout ahead of the receiver's.
 ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   ExchangeConfig e;
   e.object = c.object;
