@@ -65,6 +65,21 @@ ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   return e;
 }
 
+}  // namespace
+
+void applyExchangeTiming(const ExchangeTiming& x, AgentConfig& a) {
+  a.agreement_delay = x.agreement_delay;
+  a.exchange_timeout = x.exchange_timeout;
+  a.delayed_exchange = x.delayed && x.agreement_delay > 0;
+  if (!x.delayed) return;
+  a.compact = true;
+  a.max_packet_bytes = x.max_packet_bytes;
+  a.stale_gain = x.stale_gain;
+  a.fade_lead = x.fade_lead;
+}
+
+namespace {
+
 void checkTiming(const AgentConfig& c, const std::string& where) {
   auto positive = [&](double v, const char* key) {
     if (!(std::isfinite(v) && v > 0.0))
@@ -203,9 +218,7 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   vRaw_ = Vector::Zero(6);
   cyc_.qdot = Vector::Zero(nq);
   cyc_.ydot = Vector::Zero(m.dof());
-  fadeTiming_ = fadeTimingOf(cfg);
-  if (cfg.delayed_exchange) {  // start in the object hold; fade in when every partner has been heard
-    fadeStart_ = fadeGoal_ = 0.0;
+  if (cfg.delayed_exchange) {  // start in the object hold (fade_plan.hpp: no decision yet is the hold)
     cyc_.fade = 0.0;
     cyc_.mode = CoopMode::HoldingObject;
   }
@@ -542,10 +555,11 @@ void CoopAgent::updateFade() noexcept {
   cyc_.silent_age = silentAge;
   if (delayed()) {
     // Announced ahead (fade_plan.hpp): decide when the last ramp is over, apply the team's factor.
-    if (ownFade_.settled(slot, fadeTiming_) && ownFade_.newest().goal != (silent < 0))
+    const FadeTiming& timing = exchange_->config().fade_timing;
+    if (ownFade_.settled(slot, timing) && ownFade_.newest().goal != (silent < 0))
       ownFade_.decide(slot, silent < 0);
     const double before = cyc_.fade;
-    cyc_.fade = exchange_->commonFade(slot, ownFade_.at(slot, fadeTiming_));
+    cyc_.fade = exchange_->commonFade(slot, ownFade_.at(slot, timing));
     if (cyc_.fade >= 1.0)
       cyc_.mode = CoopMode::Cooperating;
     else if (cyc_.fade <= 0.0)

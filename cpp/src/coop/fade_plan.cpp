@@ -23,11 +23,8 @@ void FadeHistory::push(const FadeDecision& d) noexcept {
 }
 
 void FadeHistory::hear(int32_t slot, int age, bool clamped, bool goal) noexcept {
-  if (goal == newest_.goal) {
-    // The same decision again, or one whose age the wire cut (it has settled: nothing new to learn).
-    if (clamped || int64_t(slot) - age == newest_.decided) return;
-    if (int64_t(slot) - age < newest_.decided) return;  // older than what is known
-  }
+  // The same decision again, an older one, or one whose age the wire cut (settled: nothing new to learn).
+  if (goal == newest_.goal && (clamped || int64_t(slot) - age <= newest_.decided)) return;
   push(FadeDecision{clamped ? FadeDecision::kNever : int32_t(int64_t(slot) - age), goal});
 }
 

@@ -545,9 +545,7 @@ coop::AgentConfig agentConfig(const DaemonConfig& c, const std::map<std::uint32_
     const coop::ExchangeTiming x = exchangeTimingOf(c);
     const int count = int(k.partners.size()) + 1;
     a.schedule = coop::scheduleFor(k.link, teamIndexOf(c), count, c.period());
-    a.agreement_delay = x.agreement_delay;
-    a.delayed_exchange = x.agreement_delay > 0 && x.delayed;
-    a.exchange_timeout = x.exchange_timeout;
+    coop::applyExchangeTiming(x, a);
     if (x.delayed) {
       // One signed compact packet per transmission: its 32-bit tag (compact_auth.hpp) takes the
       // vehicles' keys from the key file; the LCM trailer is not added to it.
@@ -564,10 +562,6 @@ coop::AgentConfig agentConfig(const DaemonConfig& c, const std::map<std::uint32_
                                       " (cooperation.link signs the compact packets with it)");
         a.keys[std::uint32_t(id)] = it->second;
       }
-      a.compact = true;
-      a.max_packet_bytes = x.max_packet_bytes;
-      a.stale_gain = x.stale_gain;
-      a.fade_lead = x.fade_lead;
     }
   }
   return a;

@@ -181,15 +181,9 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   // link without delay and rate limit; otherwise the delayed exchange (agent.hpp).
   const bool modelLink = cfg_.link != "memq";
   const coop::LinkParams lp = modelLink ? cfg_.link_model : coop::linkProfile("ideal");  // memq: same cycle
-  const coop::ExchangeTiming timing = coop::exchangeTiming(
-      lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0, cfg_.delay_tolerance_s,
-      cfg_.exchange_timeout, cfg_.exchange_timeout_intervals, 0, where);
-  const bool delayed = timing.delayed;
-  agreementDelay_ = timing.agreement_delay;
-  maxPacketBytes_ = timing.max_packet_bytes;
-  staleGain_ = timing.stale_gain;
-  exchangeTimeout_ = timing.exchange_timeout;
-  fadeLead_ = timing.fade_lead;
+  timing_ = coop::exchangeTiming(lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0,
+                                 cfg_.delay_tolerance_s, cfg_.exchange_timeout,
+                                 cfg_.exchange_timeout_intervals, 0, where);
 
   // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
   // at the object start pose rotated by grasp_yaw about the object z axis.
@@ -210,15 +204,10 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
         coop::graspRotation(cfg_.agents[static_cast<std::size_t>(i)].grasp_yaw_deg * kPi / 180.0);
     // slot = step index; synchronous (algorithm.md 8.2) or delayed (agent.hpp).
     ac.period = cfg_.dt;
-    ac.agreement_delay = agreementDelay_;
-    ac.delayed_exchange = agreementDelay_ > 0;
+    coop::applyExchangeTiming(timing_, ac);
     ac.predict_partners = cfg_.predict_partners;
     if (modelLink) ac.schedule = coop::scheduleFor(lp, i, N, cfg_.dt);
-    if (delayed) {
-      ac.compact = true;
-      ac.max_packet_bytes = maxPacketBytes_;
-      ac.stale_gain = staleGain_;
-      ac.fade_lead = fadeLead_;
+    if (timing_.delayed) {
       // One process, no secret to keep: every agent's key is generated from its id (the packets carry
       // real tags, so sizes, air time and the receivers' checks are those of the vehicles).
       for (const ScenarioAgent& sa : cfg_.agents) {
@@ -230,7 +219,6 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     }
     ac.estimate_period = cfg_.estimate_period;
     ac.estimate_time_constant = cfg_.estimate_time_constant;
-    ac.exchange_timeout = exchangeTimeout_;
     ac.transition_time = cfg_.transition_time;
     ac.position_period = cfg_.position_period;
     ac.position_timeout = cfg_.position_timeout;

@@ -53,6 +53,7 @@
 #include "uvms/coop/fade_plan.hpp"
 #include "uvms/coop/link.hpp"
 #include "uvms/coop/link_model.hpp"
+#include "uvms/coop/link_setup.hpp"
 #include "uvms/coop/messages.hpp"
 #include "uvms/coop/policy.hpp"
 #include "uvms/core/status.hpp"
@@ -159,6 +160,12 @@ struct AgentConfig {
   double estimate_period = 0.0;         // s between two estimate messages of this agent; 0: not shared
   double estimate_time_constant = 2.0;  // s: first-order convergence of the correction
 };
+// What a link's exchange timing (link_setup.hpp) sets in an agent's configuration, the same for the
+// simulator and the daemons: agreement delay, exchange timeout and, over a slow link, the delayed
+// exchange of compact packets with its packet size, stale gain and fade lead. The keys and the
+// transmission schedule stay the caller's.
+void applyExchangeTiming(const ExchangeTiming& x, AgentConfig& a);
+
 // Agreement delay bounds [cycles]: of the synchronous-order exchange (proposal before coordinate(), kept
 // every cycle) and of the delayed exchange over a slow link (20 s at 100 Hz).
 inline constexpr int kMaxSyncAgreementDelay = 4;
@@ -292,7 +299,6 @@ class CoopAgent {
   double fadeStart_ = 1.0, fadeGoal_ = 1.0;  // current ramp of c (algorithm.md 3.5, from the current c)
   int32_t fadeSlot_ = 0;                     // slot at which that ramp started
   FadeHistory ownFade_;                      // delayed exchange: own announced decisions (fade_plan.hpp)
-  FadeTiming fadeTiming_;
   Vector qdotMax_;
   Vector vMax_;
   Vector qdotRaw_;

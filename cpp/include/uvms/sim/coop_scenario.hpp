@@ -212,12 +212,12 @@ class CoopScenario {
   int64_t exchangeMessagesLogged() const noexcept { return exLogged_; }
   // The agents' exchange timing: agreement delay [cycles] (0: synchronous, as in the paper) and the
   // exchange timeout they use [s].
-  int agreementDelay() const noexcept { return agreementDelay_; }
-  double exchangeTimeout() const noexcept { return exchangeTimeout_; }
-  double fadeLead() const noexcept { return fadeLead_; }
+  int agreementDelay() const noexcept { return timing_.agreement_delay; }
+  double exchangeTimeout() const noexcept { return timing_.exchange_timeout; }
+  double fadeLead() const noexcept { return timing_.fade_lead; }
   // Delayed exchange: the largest compact packet one transmission may carry (0: no limit).
-  int maxPacketBytes() const noexcept { return maxPacketBytes_; }
-  double staleGain() const noexcept { return staleGain_; }
+  int maxPacketBytes() const noexcept { return timing_.max_packet_bytes; }
+  double staleGain() const noexcept { return timing_.stale_gain; }
 
  private:
   void logMessage(const char* channel, const uint8_t* data, int size, double t) noexcept;
@@ -246,11 +246,7 @@ class CoopScenario {
   ScenarioMetrics met_;
   double tiltMax_ = 0.0;
   int total_ = 0, k_ = 0;
-  int agreementDelay_ = 0;
-  int maxPacketBytes_ = 0;
-  double staleGain_ = 1.0;  // delayed exchange: what one transmission may carry (0: no limit)
-  double exchangeTimeout_ = 0.5;
-  double fadeLead_ = 0.0;
+  coop::ExchangeTiming timing_;  // of the scenario's link (link_setup.hpp)
   std::vector<Vector> prevYdot_;
   Vector6 prevXc_ = Vector6::Zero();
   std::vector<int> lastAbove1cm_;  // per agent: last step with |e_p| >= 1 cm (-1: none)
