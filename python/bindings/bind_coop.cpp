@@ -305,7 +305,8 @@ void bindCoop(py::module_& m) {
                        std::optional<double> duration, const std::optional<Eigen::Matrix4d>& goal,
                        std::optional<std::string> log_path, std::optional<std::string> link_profile,
                        std::optional<double> link_latency_s, std::optional<double> link_loss,
-                       std::optional<double> link_bitrate_bps, std::optional<int64_t> link_seed) {
+                       std::optional<double> link_bitrate_bps, std::optional<int64_t> link_seed,
+                       bool link_paced) {
              ScenarioConfig cfg = loadScenario(path);
              ScenarioOptions o;  // its -1 / "" mean "the scenario file's"; None here
              o.agents = agents.value_or(-1);
@@ -319,6 +320,7 @@ void bindCoop(py::module_& m) {
              o.link_loss = link_loss.value_or(-1.0);
              o.link_bitrate_bps = link_bitrate_bps.value_or(-1.0);
              o.link_seed = link_seed.value_or(-1);
+             o.link_paced = link_paced;
              if (goal) {
                o.has_goal = true;
                o.goal.matrix() = *goal;
@@ -330,10 +332,10 @@ void bindCoop(py::module_& m) {
            py::arg("goal") = std::nullopt, py::arg("log_path") = std::nullopt,
            py::arg("link_profile") = std::nullopt, py::arg("link_latency_s") = std::nullopt,
            py::arg("link_loss") = std::nullopt, py::arg("link_bitrate_bps") = std::nullopt,
-           py::arg("link_seed") = std::nullopt,
+           py::arg("link_seed") = std::nullopt, py::arg("link_paced") = false,
            "Load a scenario YAML; None (the default) takes a value from the file, log_path None writes no "
-           "log; "
-           "link_profile a named link-model profile and link_* single numbers overriding it")
+           "log; link_profile a named link-model profile and link_* single numbers overriding it; "
+           "link_paced: the duration divided by the link's stale gain (link_paced_duration)")
       .def(
           "link_description",
           [](const CoopScenario& s) {

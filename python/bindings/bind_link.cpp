@@ -82,6 +82,13 @@ void bindLink(py::module_& m) {
         "names "
         "for an unknown one");
   m.def("link_profile_names", &linkProfileNames, "Names of the link profiles");
+  m.def("link_paced_duration", &linkPacedDuration, py::arg("duration_s"), py::arg("stale_gain"),
+        "The run length that gives a slow link the same share of the mission as the paper's link has in "
+        "duration_s: the delayed exchange scales the common velocity by the stale gain, so the transport "
+        "takes 1 / stale_gain times as long (README, \"Cooperation over a real link\"). Never shorter than "
+        "duration_s, whole seconds, at most MAX_PACED_DURATION_S; ValueError for a stale gain outside "
+        "(0, 1]");
+  m.attr("MAX_PACED_DURATION_S") = kMaxPacedDuration;
   m.def(
       "apply_link_overrides",
       [](const LinkParams& p, double latency_s, double loss, double bitrate_bps, int64_t seed,

@@ -45,6 +45,8 @@ LinkModel = _coop.LinkModel
 ExchangeSchedule = _coop.ExchangeSchedule
 link_profile = _coop.link_profile
 link_profile_names = _coop.link_profile_names
+link_paced_duration = _coop.link_paced_duration
+MAX_PACED_DURATION_S = _coop.MAX_PACED_DURATION_S
 schedule_for = _coop.schedule_for
 air_time = _coop.air_time
 
@@ -124,9 +126,12 @@ class CoopRun:
         loss: float | None = None,
         bitrate: float | None = None,
         seed: int | None = None,
+        link_paced: bool = False,
     ) -> None:
         """link: a named link profile (link_profile_names()); latency [s], loss [0, 1), bitrate [bit/s,
-        0 unlimited] and seed override single numbers of it. None everywhere: the scenario YAML's."""
+        0 unlimited] and seed override single numbers of it. None everywhere: the scenario YAML's.
+        link_paced: the run lasts the duration (given or the YAML's) divided by the link's stale gain
+        (link_paced_duration), so that a slow link has the time the mission needs over it."""
         if agents < 2:
             raise ValueError(f"at least 2 agents are needed, got {agents}")
         if policy is not None and policy not in POLICIES:
@@ -147,6 +152,7 @@ class CoopRun:
             duration=duration,
             goal=goal_matrix(goal) if goal is not None else None,
             log_path=str(self.log_path) if self.log_path is not None else None,
+            link_paced=link_paced,
             **link_kw,
         )
         self.wall_time_s: float | None = None

@@ -81,7 +81,10 @@ def run_one(
     seed: int | None = None,
     config: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
-    """One run into out_dir/<run.name>/summary.json (no log, no plots); returns the summary as written."""
+    """One run into out_dir/<run.name>/summary.json (no log, no plots); returns the summary as written.
+    The run lasts `duration` (None: the scenario's) paced by its link (coop.link_paced_duration): every
+    link gets the time the mission needs over it, so that a run ends reached or in the safe hold rather
+    than on its way."""
     r = coop.CoopRun(
         agents=2,
         config=config,
@@ -90,6 +93,7 @@ def run_one(
         loss=run.loss,
         latency=run.latency,
         seed=seed,
+        link_paced=True,
     )
     r.run()
     path, _ = r.write(Path(out_dir) / run.name, plots=False)
@@ -129,6 +133,7 @@ def figures(summary: dict[str, Any]) -> dict[str, Any]:
         "estimate_disagreement_mm": _mm(summary.get("estimate_disagreement_m")),
         "max_estimate_disagreement_mm": _mm(summary.get("max_estimate_disagreement_m")),
         "final_mode": summary["final_mode"],
+        "run_length_s": summary["steps"] * summary["dt"],
     }
 
 
@@ -243,6 +248,7 @@ def _cell(x: Any, fmt: str | None = None) -> str:
 
 
 _COLUMNS = (
+    "run length [s]",
     "final error [mm / mrad]",
     "time to goal [s]",
     "max object stretch [mm]",
@@ -264,6 +270,7 @@ def _row(e: dict[str, Any]) -> list[str]:
     )
     return [
         e["label"],
+        _cell(f["run_length_s"], ".0f"),
         f"{_cell(f['final_error_mm'])} / {_cell(f['final_error_mrad'])}",
         _cell(f["time_to_goal_s"], ".1f"),
         _cell(f["max_object_stretch_mm"]),
@@ -294,7 +301,9 @@ def markdown(study: dict[str, Any], plots: Sequence[Path] = (), plot_note: str |
     times, the plots (or why there are none)."""
     runs = study["runs"]
     base = next((e["link"] for e in runs if e["sweep"] != "profile"), DEFAULT_BASE)
-    dur = "the scenario's duration" if study["duration_s"] is None else f"{study['duration_s']:g} s runs"
+    dur = (
+        "the scenario's duration" if study["duration_s"] is None else f"{study['duration_s']:g} s"
+    ) + " at the paper's pace, a slow link's run longer by the inverse of its stale gain"
     seed = "the scenario's link seed" if study["seed"] is None else f"link seed {study['seed']}"
     lines = [
         "# Cooperation over a real link",

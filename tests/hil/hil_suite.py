@@ -798,7 +798,8 @@ def _link_figures(summ: dict, counters: dict) -> str:
         f"{a2['final_orientation_error_rad'] * 1e3:.3f} "
         f"time_to_1cm_s={a1['time_to_1cm_s']},{a2['time_to_1cm_s']} "
         f"sim_s={summ['sim_time_s']:.1f} forwarded={counters['forwarded']} lost={counters['lost']} "
-        f"bytes={counters['bytes']} modes={summ['final_coop_modes']}"
+        f"bytes={counters['bytes']} modes={summ['final_coop_modes']} "
+        f"stretch_mm={summ['max_object_stretch_m'] * 1e3:.3g}"
     )
 
 
@@ -830,16 +831,20 @@ def test_fleet_coop_tether(r: HilRunner, args) -> str:
     forged = summ["forged"]
     expect(forged == {"bad_tag": 1, "mode": "cooperating"}, f"forged packet: {forged}")
     expect(summ["auth_bad_tag_before_forgery"] == {1: 0, 2: 0}, f"{summ['auth_bad_tag_before_forgery']}")
+    stretch = summ["max_object_stretch_m"]
+    expect(stretch < 1e-3, f"the commands stretch the object by {stretch * 1e3:.3g} mm (>= 1 mm)")
     return _link_figures(summ, counters) + f" forged_bad_tag={forged['bad_tag']}"
 
 
 def test_fleet_coop_acoustic(r: HilRunner, args) -> str:
     """Two daemons through uvms-linkd over the acoustic profile (TDMA 1-s slots, 0.5 s, 20 % loss in
     bursts, 460 bit/s): both own estimates within 2 cm / 0.02 rad, or every daemon safe in the object
-    hold; none diverges."""
+    hold; none diverges, and the object twists they command stretch the object by less than 2 cm."""
     summ, counters, reached = _fleet_over_link(args, "acoustic", 0.02, 0.02)
     safe = set(summ["final_coop_modes"].values()) <= {"holding_object", "fading_out"}
     expect(reached or safe, f"neither within 2 cm nor safe: {_link_figures(summ, counters)}")
+    stretch = summ["max_object_stretch_m"]
+    expect(stretch < 0.02, f"the commands stretch the object by {stretch * 1e3:.3g} mm (>= 2 cm)")
     for k, a in summ["agents"].items():
         expect(a["final_position_error_m"] < 10.0, f"agent {k} diverged: {a['final_position_error_m']} m")
     return _link_figures(summ, counters) + f" reached={reached}"

@@ -200,3 +200,24 @@ def test_fleet_runs_are_reproducible(tmp_path):
     for agent in ("1", "2"):
         assert a[agent]["mode"] == "RUN" and a[agent]["cycles"] == 125
     assert a["1"]["p"] != a["2"]["p"]  # two vehicles, two trajectories
+
+
+def test_commanded_stretch_integrates_the_difference_of_the_commands():
+    from types import SimpleNamespace
+
+    from uvms.hil.fleet import commanded_stretch
+
+    t = [0.02 * k for k in range(100)]
+    same = [[0.1, 0.0, 0.0, 0.0, 0.0, 0.3]] * 100
+    faster = [[0.1, 0.0, 0.0, 0.0, 0.0, 0.3]] * 50 + [[0.1, 0.01, 0.0, 0.5, 0.0, 0.0]] * 50
+    recs = {1: SimpleNamespace(t=t, tool_twist=same), 2: SimpleNamespace(t=t, tool_twist=faster)}
+    # 50 cycles of 0.02 s at 1 cm/s apart (the angular part is not a stretch): 1 cm.
+    assert commanded_stretch(recs, 0.02) == pytest.approx(0.01)
+    # The drift's largest value, not its end: agent 2 back at the same speed, then slower.
+    back = faster[:75] + [[0.1, -0.01, 0.0, 0.0, 0.0, 0.0]] * 25
+    assert commanded_stretch({1: recs[1], 2: SimpleNamespace(t=t, tool_twist=back)}, 0.02) == pytest.approx(
+        5e-3
+    )
+    # Only the cycles that both reported; one daemon alone stretches nothing.
+    assert commanded_stretch({1: recs[1], 2: SimpleNamespace(t=t[:50], tool_twist=faster[:50])}, 0.02) == 0.0
+    assert commanded_stretch({1: recs[1]}, 0.02) == 0.0

@@ -81,6 +81,26 @@ def test_plan_full_and_quick():
         study.plan(losses=[0.0, 1.0])
 
 
+def test_link_paced_duration():
+    assert coop.link_paced_duration(150.0, 1.0) == 150.0  # the paper's pace: as configured
+    assert coop.link_paced_duration(150.0, 1.0 / 3.0) == 450.0
+    assert coop.link_paced_duration(150.0, 0.0832639) == 1802.0  # whole seconds, rounded up
+    assert coop.link_paced_duration(150.0, 0.001) == coop.MAX_PACED_DURATION_S
+    assert coop.link_paced_duration(5000.0, 0.5) == 5000.0  # never shorter than asked
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="stale_gain must be in"):
+            coop.link_paced_duration(150.0, bad)
+
+
+def test_link_paced_run_lasts_what_its_link_needs():
+    for link, gain in (("ideal", 1.0), ("acoustic", None)):
+        r = coop.CoopRun(link=link, duration=10.0, link_paced=True)
+        g = r.scenario.link_description()["stale_gain"]
+        assert g == gain if gain is not None else g < 1.0
+        assert r.scenario.total_steps * r.scenario.dt == pytest.approx(coop.link_paced_duration(10.0, g))
+    assert coop.CoopRun(link="acoustic", duration=10.0).scenario.total_steps == 1000  # not paced
+
+
 def _fake_summary(error_m: float, reached: bool, modes: tuple[str, str], received: int) -> dict:
     return {
         "final_position_error_m": {"1": error_m, "2": error_m / 2},
@@ -95,6 +115,8 @@ def _fake_summary(error_m: float, reached: bool, modes: tuple[str, str], receive
         "max_object_stretch_m": 0.004,
         "estimate_disagreement_m": 0.001,
         "max_estimate_disagreement_m": 0.002,
+        "steps": 45000,
+        "dt": 0.01,
     }
 
 
@@ -164,8 +186,8 @@ def test_markdown_tables_of_a_study():
     lines = md.splitlines()
     assert "## Link profiles" in lines and "## Loss sweep (base profile acoustic)" in lines
     assert "## Latency sweep (base profile acoustic)" in lines
-    assert "| acoustic | 3 / 2 | 90.0 | 4 | 12.5 | 220 | 1 / 2 | reached |" in lines
-    assert "| acoustic, loss 30 % | 500 / 2 | — | 4 | 12.5 | 220 | 1 / 2 | safe hold |" in lines
+    assert "| acoustic | 450 | 3 / 2 | 90.0 | 4 | 12.5 | 220 | 1 / 2 | reached |" in lines
+    assert "| acoustic, loss 30 % | 450 | 500 / 2 | — | 4 | 12.5 | 220 | 1 / 2 | safe hold |" in lines
     assert any(line.startswith("| acoustic, latency 1 s | FAILED: RuntimeError: boom") for line in lines)
     assert "| profile | latency_s | bitrate_bps | tdma |" in lines
     assert "| acoustic | 0.5 | 460 | True |" in lines

@@ -80,6 +80,21 @@ void applyExchangeTiming(const ExchangeTiming& x, AgentConfig& a) {
 
 namespace {
 
+// A partner position is used while younger than cfg.position_timeout, and over a link whose packets
+// carry a position only every low_rate_every-th transmission (alternating with the estimate when both do
+// not fit together) while younger than kFadeLeadLosses + 1 of those intervals plus the agreement delay:
+// a partner's distance row stays active through as many lost position packets in a row as a fade
+// decision survives (link_setup.hpp).
+double linkPositionTimeout(const AgentConfig& c, const Exchange& x) {
+  if (!c.delayed_exchange || c.max_packet_bytes <= 0 ||
+      x.packetBytesFor(true, true, false) <= c.max_packet_bytes)
+    return c.position_timeout;
+  const bool alternate = c.estimate_period > 0.0 && x.packetBytesFor(false, true, true) > c.max_packet_bytes;
+  const double interval = c.schedule.interval() * c.low_rate_every * (alternate ? 2 : 1);
+  return std::max(c.position_timeout, static_cast<double>(kFadeLeadLosses + 1) * interval +
+                                          static_cast<double>(c.agreement_delay) * c.period);
+}
+
 void checkTiming(const AgentConfig& c, const std::string& where) {
   auto positive = [&](double v, const char* key) {
     if (!(std::isfinite(v) && v > 0.0))
@@ -227,12 +242,15 @@ CoopAgent::CoopAgent(const AgentConfig& cfg) : cfg_(cfg) {
   for (auto& p : ownHist_) p.seq = -1;
   ownScaleSeq_.assign(static_cast<std::size_t>(ownCap_), -1);
   ownScale_.assign(static_cast<std::size_t>(ownCap_), 1.0);
-  // The slots a combined proposal can be old (a partner silent longer fades out) and a partner estimate
-  // can lag behind its arrival.
+  positionTimeout_ = linkPositionTimeout(cfg, *exchange_);
+  // The slots a combined proposal can be old (a partner silent longer fades out), a partner estimate can
+  // lag behind its arrival and a partner position can be carried with the object.
   const double horizon =
-      std::max(cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0);
+      std::max({cfg.exchange_timeout, cfg.estimate_period > 0.0 ? 2.0 * cfg.estimate_period : 0.0,
+                cfg.extrapolate_positions ? positionTimeout_ : 0.0});
   history_ = static_cast<int>(std::ceil(horizon / cfg.period)) + cfg.agreement_delay + 2;
   xrefHist_.assign(static_cast<std::size_t>(history_), Vector6::Zero());
+  xstarHist_.assign(static_cast<std::size_t>(history_), Vector6::Zero());
   ownPoseHist_.assign(static_cast<std::size_t>(history_), Isometry::Identity());
   histSlot_.assign(static_cast<std::size_t>(history_), -1);
 }
@@ -282,6 +300,13 @@ int CoopAgent::historyIndex(int32_t slot) const noexcept {
   if (slot < 0) return -1;
   const auto i = static_cast<std::size_t>(slot % history_);
   return histSlot_[i] == slot ? static_cast<int>(i) : -1;
+}
+
+bool CoopAgent::change(int32_t from, int32_t to, Vector6& d) const noexcept {
+  const int a = historyIndex(from), b = historyIndex(to);
+  if (a < 0 || b < 0) return false;
+  d = xstarHist_[static_cast<std::size_t>(b)] - xstarHist_[static_cast<std::size_t>(a)];
+  return true;
 }
 
 // The predicted partner proposal: every combined proposal of slot n_j moved to this slot by the change of
@@ -339,14 +364,18 @@ void CoopAgent::feedPartnerPositions(int32_t slot) noexcept {
     const auto i = static_cast<std::size_t>(k);
     PartnerPosition pp, prev;
     const int n2 = exchange_->partnerPositions(k, slot, pp, prev);
-    const bool have = n2 > 0 && static_cast<double>(slot - pp.seq) * cfg_.period <= cfg_.position_timeout;
+    const bool have = n2 > 0 && static_cast<double>(slot - pp.seq) * cfg_.period <= positionTimeout_;
     partnerMissing_[i] = !have;
     partnerPos_[i] = have ? pp.position : Vector3::Zero();
-    // Between two messages the partner moves on: extrapolate with the velocity of the last two, so the
-    // distance task's reference does not step by a whole period of travel at every message.
-    if (have && n2 == 2 && cfg_.extrapolate_positions && pp.seq > prev.seq)
-      partnerPos_[i] += (pp.position - prev.position) *
-                        (static_cast<double>(slot - pp.seq) / static_cast<double>(pp.seq - prev.seq));
+    // Between two messages the partner moves on with the object it holds: carry its position along the
+    // object's motion since the position was measured (own estimate of the last cycle and of that slot),
+    // so the distance task's reference neither lags nor steps by a whole period of travel at every
+    // message. Over a slow link that is seconds of travel, which no straight line through the last two
+    // positions follows through a turn or a stop.
+    const int then = historyIndex(pp.seq), now = historyIndex(slot - 1);
+    if (have && cfg_.extrapolate_positions && then >= 0 && now >= 0)
+      partnerPos_[i] = ownPoseHist_[static_cast<std::size_t>(now)] *
+                       (ownPoseHist_[static_cast<std::size_t>(then)].inverse() * pp.position);
     fresh += have ? 1 : 0;
   }
   cyc_.partner_positions = fresh;
@@ -394,6 +423,7 @@ Status CoopAgent::optimise(double t, const UvmsState& state, int32_t slot) noexc
   const auto hi = static_cast<std::size_t>(slot % history_);
   histSlot_[hi] = slot;
   xrefHist_[hi] = cyc_.xref;
+  xstarHist_[hi] = cyc_.xstar;
   ownPoseHist_[hi] = cyc_.own_object_pose;
   cyc_.mu = cfg_.policy.kind == PolicyKind::Mean
                 ? 1.0
@@ -524,6 +554,7 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
     keepOwnScale();
     ownScale_[static_cast<std::size_t>((ownScalesSent_ - 1) % ownCap_)] = sent.scale;
   }
+  if (!prop && cfg_.own_trend) keepOwnProposal(slot);  // the partners predict it (Exchange::gather)
   if (pos) lastPositionSlot_ = slot;
   if (est) lastEstimateSlot_ = slot;
   return Status::Ok;
@@ -615,7 +646,8 @@ Status CoopAgent::coordinate() noexcept {
     cyc_.partners_fresh = 0;
   } else {
     int self = 0;
-    const int n = exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self);
+    const int n = exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self,
+                                    delayed() && cfg_.own_trend ? this : nullptr);
     cyc_.agents_combined = n;
     cyc_.partners_fresh = exchange_->freshProposals(combined);
     if (delayed() && cfg_.predict_partners) predictProposals(n);

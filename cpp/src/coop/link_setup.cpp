@@ -60,6 +60,16 @@ bool needsDelayedExchange(const LinkParams& p) noexcept {
   return p.rate_hz > 0.0 || p.tdma || p.latency_s > 0.0 || p.jitter_s > 0.0 || p.bitrate_bps > 0.0;
 }
 
+double linkPacedDuration(double duration_s, double stale_gain) {
+  if (!(std::isfinite(stale_gain) && stale_gain > 0.0 && stale_gain <= 1.0))
+    throw std::invalid_argument("stale_gain must be in (0, 1] (got " + std::to_string(stale_gain) + ")");
+  if (!(std::isfinite(duration_s) && duration_s > 0.0))
+    throw std::invalid_argument("duration must be finite and > 0 (got " + std::to_string(duration_s) + ")");
+  if (stale_gain == 1.0) return duration_s;
+  const double paced = std::min(kMaxPacedDuration, std::ceil(duration_s / stale_gain - 1e-9));
+  return std::max(duration_s, paced);
+}
+
 ExchangeTiming exchangeTiming(const LinkParams& p, int num_agents, double cycle_s, PolicyKind policy,
                               bool with_estimate, double delay_tolerance_s, double exchange_timeout_s,
                               double exchange_timeout_intervals, int transport_cycles,

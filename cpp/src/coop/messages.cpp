@@ -703,7 +703,8 @@ int Exchange::pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t co
   return oldest;
 }
 
-int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept {
+int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex,
+                     const OwnProposalTrend* trend) noexcept {
   int n = 0;
   bool selfPlaced = false;
   for (int k = 0; k <= numPartners_; ++k) {
@@ -724,20 +725,29 @@ int Exchange::gather(int32_t seq, const Proposal& own, Proposal* out, int* selfI
     }
     if (!exact) ++counters_.held;
     out[n] = s->proposals[static_cast<std::size_t>(r)];
-    if (cfg_.transmit_interval_slots > 0) extrapolateMissed(*s, r, seq, out[n]);
+    if (cfg_.transmit_interval_slots > 0) extrapolateMissed(*s, r, seq, out[n], trend);
     ++n;
   }
   return n;
 }
 
-void Exchange::extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p) noexcept {
+void Exchange::extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p,
+                                 const OwnProposalTrend* trend) noexcept {
   const int32_t interval = cfg_.transmit_interval_slots;
   const int32_t newest = s.proposalSeq[static_cast<std::size_t>(r)];
-  const int32_t heard = std::max(newest, s.newestPacketSeq);  // a packet without proposal: the sender held
-  if (heard > seq || seq - heard < interval) return;          // nothing missed (or a packet from ahead)
+  // A packet without proposal: without a trend the sender held its previous one; with a trend it combines
+  // its current one, which the partners predict as for a lost transmission (agent.cpp sendPacket).
+  const int32_t heard = trend != nullptr ? newest : std::max(newest, s.newestPacketSeq);
+  if (heard > seq || seq - heard < interval) return;  // nothing missed (or a packet from ahead)
   // The sender's last transmission <= seq that was not heard, counted in intervals from the newest heard.
   const int32_t missedSlot = heard + ((seq - heard) / interval) * interval;
   const int32_t horizon = std::min(missedSlot - newest, cfg_.extrapolate_intervals * interval);
+  Vector6 d;
+  if (trend != nullptr && trend->change(newest, missedSlot, d)) {
+    p.xdot += d;
+    ++counters_.extrapolated;
+    return;
+  }
   // The slope of the newest two proposals, if they are at most two intervals apart (else: hold).
   int64_t i2 = -1;
   for (int64_t i = s.numProposals - 1; i >= std::max<int64_t>(0, s.numProposals - kExchangeHistory); --i)

@@ -172,9 +172,6 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
     throw std::invalid_argument(where + "dt and duration must be finite and > 0");
   goal_ = opt.has_goal ? opt.goal : cfg_.goal;
   if (!goal_.matrix().allFinite()) throw std::invalid_argument(where + "goal is not finite");
-  total_ = static_cast<int>(std::llround(cfg_.duration / cfg_.dt));
-  if (total_ < 1) throw std::invalid_argument(where + "duration shorter than one cycle");
-  if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
   const int N = static_cast<int>(cfg_.agents.size());
 
   // Exchange timing from the link (link_setup.hpp): synchronous (the paper) on LCM memq:// or a model
@@ -184,6 +181,10 @@ CoopScenario::CoopScenario(const ScenarioConfig& cfgIn, const ScenarioOptions& o
   timing_ = coop::exchangeTiming(lp, N, cfg_.dt, cfg_.policy.kind, cfg_.estimate_period > 0.0,
                                  cfg_.delay_tolerance_s, cfg_.exchange_timeout,
                                  cfg_.exchange_timeout_intervals, 0, where);
+  if (opt.link_paced) cfg_.duration = coop::linkPacedDuration(cfg_.duration, timing_.stale_gain);
+  total_ = static_cast<int>(std::llround(cfg_.duration / cfg_.dt));
+  if (total_ < 1) throw std::invalid_argument(where + "duration shorter than one cycle");
+  if (total_ > 100000000) throw std::invalid_argument(where + "duration / dt exceeds 1e8 cycles");
 
   // Agents: each its own controller; its vehicle starts where its arm at q0 holds the object grasped
   // at the object start pose rotated by grasp_yaw about the object z axis.

@@ -227,7 +227,8 @@ def run_hil_coop(args: argparse.Namespace) -> int:
             )
         print(
             f"  commanded twist mismatch {summ['max_commanded_twist_mismatch']:.3g}, realised "
-            f"{summ['max_realised_twist_mismatch']:.3g}; wrote {args.out / 'summary.json'} and {f.log_path}"
+            f"{summ['max_realised_twist_mismatch']:.3g}, object stretch by the commands "
+            f"{1e3 * summ['max_object_stretch_m']:.3g} mm; wrote {args.out / 'summary.json'} and {f.log_path}"
         )
     if not reached:
         sys.stdout.flush()

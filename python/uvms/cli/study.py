@@ -27,7 +27,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="output directory (created)")
     p.add_argument("--jobs", type=int, help="parallel runs (default: one per core)")
     p.add_argument(
-        "--duration", type=positive_float, help="length of every run [s] (default: the scenario's, 150)"
+        "--duration",
+        type=positive_float,
+        help="length of a run over a link at the paper's pace [s] (default: the scenario's, 150); a slower "
+        "link's run is longer by the inverse of its stale gain, the common velocity's scale for the age of "
+        'what is combined, at most 3600 s (README, "Cooperation over a real link")',
     )
     p.add_argument(
         "--base",

@@ -214,6 +214,26 @@ def max_pairwise_difference(twists: list[np.ndarray]) -> float:
     return max((float(np.linalg.norm(a - b)) for a, b in itertools.combinations(twists, 2)), default=0.0)
 
 
+def commanded_stretch(records: dict[int, Any], dt: float) -> float:
+    """The object stretch the daemons' commands would cause (uvmsctl sim coop's max_object_stretch_m):
+    max over cycles and pairs of daemons of |sum over the cycles so far of (v_i - v_j) dt|, v the linear
+    part of the object twist each commands (vehicle_state_t.tool_twist; records: agent id -> an object
+    with lists t and tool_twist), over the cycles that both reported."""
+    by_t: dict[int, dict[int, np.ndarray]] = {}
+    for i, rec in records.items():
+        for t, tw in zip(rec.t, rec.tool_twist):
+            by_t.setdefault(int(round(t * 1e6)), {})[i] = np.asarray(tw[:3], dtype=float)
+    drift: dict[tuple[int, int], np.ndarray] = {}
+    worst = 0.0
+    for t in sorted(by_t):
+        tw = by_t[t]
+        for a, b in itertools.combinations(sorted(tw), 2):
+            d = drift.setdefault((a, b), np.zeros(3))
+            d += (tw[a] - tw[b]) * dt
+            worst = max(worst, float(np.linalg.norm(d)))
+    return worst
+
+
 class HilFleet:
     """N vehicles with N uvmsd on one lockstep clock (see the module docstring).
 
@@ -553,6 +573,7 @@ class HilFleet:
             "reached": all(a["reached"] for v, a in zip(self.vehicles, per.values()) if v.running),
             "max_commanded_twist_mismatch": self.max_commanded_twist_mismatch(),
             "max_realised_twist_mismatch": self.max_realised_twist_mismatch,
+            "max_object_stretch_m": commanded_stretch(self.records, self.dt),
             "dt": self.dt,
             "steps": self.clock.seq,
             "sim_time_s": self.t,

@@ -458,22 +458,27 @@ TEST(CoopAgent, NonFiniteStateGivesZeroCommand) {
   EXPECT_EQ(p.agents[0]->sendProposal(la, 0.01), Status::NotConfigured);
 }
 
-TEST(CoopAgent, PartnerPositionsComeFromTheLinkAndAreExtrapolated) {
+TEST(CoopAgent, PartnerPositionsComeFromTheLinkAndMoveWithTheObject) {
   // position_period 1 s: the partner's positions of slots 0, 100 and 200 arrive; at slot 250 the
-  // vehicle-distance task sees p200 + (p200 - p100) * 50 / 100, the linear extrapolation.
+  // vehicle-distance task sees p200 carried along the object's motion from slot 200 to the last cycle
+  // (249), by agent 0's own estimate: wTo(249) wTo(200)^-1 p200.
   Pair p(PolicyKind::Weighted);
   ModelMedium medium(LinkParams{}, 2);
   ModelLink la(medium, 0), lb(medium, 1);
   Vector3 sent[3];
+  Isometry obj200 = Isometry::Identity(), obj249 = Isometry::Identity();
   for (int n = 0; n <= 250; ++n) {
     if (n % 100 == 0) sent[n / 100] = p.states[1].wTv.translation();
     ASSERT_EQ(p.cycle(n, la, lb, 0.01), Status::Ok);
+    if (n == 200) obj200 = p.agents[0]->last().own_object_pose;
+    if (n == 249) obj249 = p.agents[0]->last().own_object_pose;
   }
   const tasks::TaskContext& ctx = p.agents[0]->controller().context();
   EXPECT_EQ(p.agents[0]->last().partner_positions, 1);
-  const Vector3 expect = sent[2] + (sent[2] - sent[1]) * 0.5;
+  const Vector3 expect = obj249 * (obj200.inverse() * sent[2]);
   EXPECT_LE((ctx.partner_position[0] - expect).norm(), 1e-12);
-  EXPECT_GT((sent[2] - sent[1]).norm(), 1e-3);  // the partner did move
+  EXPECT_GT((sent[2] - sent[1]).norm(), 1e-3);                            // the partner did move
+  EXPECT_GT((obj249.translation() - obj200.translation()).norm(), 1e-3);  // and the object estimate
   EXPECT_EQ(p.agents[0]->exchange().counters().positions_accepted, 3u);
 }
 

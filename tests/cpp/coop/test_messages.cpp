@@ -520,3 +520,57 @@ TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 3u : 0u);
   }
 }
+
+// With the receiver's own trend (OwnProposalTrend), a missed transmission is the partner's newest
+// proposal moved by the receiver's own change since, and so is a packet without a proposal (its sender
+// combined its current one); where the trend does not know the slots, the partner's slope is used.
+TEST(CoopMessages, MissedTransmissionFollowsTheReceiversOwnTrend) {
+  struct Trend final : OwnProposalTrend {
+    int32_t oldest = 0;  // slots before it are not known
+    bool change(int32_t from, int32_t to, Vector6& d) const noexcept override {
+      if (from < oldest || to < oldest) return false;
+      d = Vector6::Zero();
+      d(0) = -1e-3 * static_cast<double>(to - from);  // the own proposal falls by 0.1 per 100 slots
+      return true;
+    }
+  } trend;
+  ExchangeConfig ca = cfg(1, {2}, PolicyKind::Mean), cb = cfg(2, {1}, PolicyKind::Mean);
+  for (ExchangeConfig* c : {&ca, &cb}) {
+    c->compact = true;
+    c->keys = {{1, crypto::KeyBytes(32, 1)}, {2, crypto::KeyBytes(32, 2)}};
+    c->max_age_slots = 2000;
+    c->transmit_interval_slots = 200;
+  }
+  Exchange a(ca), b(cb);
+  auto send = [&](int32_t slot, bool withProposal, double vx) {
+    CompactPacket pk;
+    pk.slot = slot;
+    pk.has_proposal = withProposal;
+    pk.xdot = Vector6::Zero();
+    pk.xdot(0) = vx;
+    pk.has_position = !withProposal;
+    ASSERT_EQ(a.packPacket(pk), Status::Ok);
+    b.setExpectedSlot(slot);
+    ASSERT_EQ(b.receive(a.packetChannel().c_str(), a.packetBytes(), a.packetSize()), Verdict::Accepted);
+  };
+  auto combinedX = [&](int32_t seq, const OwnProposalTrend* t) {
+    Proposal out[kMaxAgents];
+    int self = -1;
+    b.setExpectedSlot(seq);
+    EXPECT_EQ(b.gather(seq, proposal(2, seq, 0.0), out, &self, t), 2);
+    return out[0].xdot(0);
+  };
+  const double step = 1.0 / 4095.0;
+  send(0, true, 0.8);
+  send(200, true, 0.5);
+  EXPECT_NEAR(combinedX(399, &trend), 0.5, step);        // slot 400 not due: exactly what was heard
+  EXPECT_NEAR(combinedX(450, &trend), 0.5 - 0.2, step);  // 400 missed: 0.5 + own change 200 -> 400
+  EXPECT_NEAR(combinedX(650, &trend), 0.5 - 0.4, step);  // 600 missed as well
+  EXPECT_NEAR(combinedX(450, nullptr), 0.2, 3 * step);   // without a trend: along the slope (-0.3)
+  send(600, false, 0.0);                                 // heard, but without a proposal
+  EXPECT_NEAR(combinedX(700, &trend), 0.5 - 0.4, step);  // predicted as if missed
+  EXPECT_NEAR(combinedX(700, nullptr), 0.5, step);       // without a trend the sender held
+  trend.oldest = 300;                                    // the own change since 200 is not known
+  EXPECT_NEAR(combinedX(450, &trend), 0.2, 3 * step);    // the slope
+  EXPECT_EQ(b.counters().extrapolated, 5u);              // not the held one at 700 without a trend
+}

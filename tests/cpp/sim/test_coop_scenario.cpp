@@ -469,16 +469,25 @@ TEST(CoopScenario, StepIsAllocationFree) {
 }
 
 TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
-  // The standard two-vehicle transport over every named link (README "Cooperation over a real link").
-  // The agents keep the link's discipline (no transmission rejected by the model), nothing they receive
-  // is rejected, and each profile ends as the README's table says.
+  // The standard two-vehicle transport over every named link (README "Cooperation over a real link"),
+  // each run paced by its link (the study's runs). The agents keep the link's discipline (no
+  // transmission rejected by the model), nothing they receive is rejected, and each profile ends as the
+  // README's table says.
   std::map<std::string, ScenarioMetrics> m;
   std::map<std::string, uint64_t> rejectedByLink;
   for (const std::string& name : linkProfileNames()) {
     ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
     sc.link = "model";
     sc.link_model = linkProfile(name);
-    CoopScenario s(sc);
+    ScenarioOptions o;
+    o.link_paced = true;
+    CoopScenario s(sc, o);
+    EXPECT_NEAR(s.totalSteps() * s.dt(), linkPacedDuration(sc.duration, s.staleGain()), 1e-6);
+    // A partner position lives as long as the link lets positions come: over acoustic one packet in 4
+    // carries a position or the estimate (they do not fit together), every 2 s: 3 x 16 s + the 1-s
+    // agreement delay (a position survives as many lost packets as a fade decision, link_setup.hpp).
+    const double positionTimeout = name == "acoustic" ? 3 * 16.0 + 1.0 : sc.position_timeout;
+    if (name != "acoustic-slow") EXPECT_NEAR(s.agent(0).positionTimeout(), positionTimeout, 1e-9) << name;
     s.run();
     m[name] = s.metrics();
     for (int i = 0; i < 2; ++i) {
@@ -495,14 +504,10 @@ TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
         static_cast<long long>(x.agent[0].bytes_sent));
     EXPECT_EQ(rejectedByLink[name], 0u) << name;
     EXPECT_EQ(x.failed_cycles, 0) << name;
-    // The partners' positions reach the vehicle-distance task on every link (d_m latched). Over the
-    // acoustic link the task's reaction reaches the common velocity seconds late and slowed with it, and
-    // the vehicles come closer than d_m (README "Cooperation over a real link"): they still stay apart.
+    // The partners' positions reach the vehicle-distance task on every link (d_m latched), over a slow
+    // link carried with the object between its rare position packets (agent.hpp).
     EXPECT_GT(x.vvd_min_distance_m, 0.5) << name;
-    if (name.rfind("acoustic", 0) != 0)
-      EXPECT_GE(x.min_vehicle_distance_m, x.vvd_min_distance_m - 0.05) << name;
-    else
-      EXPECT_GE(x.min_vehicle_distance_m, 1.0) << name;
+    EXPECT_GE(x.min_vehicle_distance_m, x.vvd_min_distance_m - 0.05) << name;
     std::printf("[%s] min vehicle distance %.3f m, d_m %.3f m\n", name.c_str(), x.min_vehicle_distance_m,
                 x.vvd_min_distance_m);
   }
@@ -514,12 +519,10 @@ TEST(CoopScenario, EveryLinkProfileCompletesOrEndsSafe) {
     EXPECT_LE(m[name].final_estimate_disagreement_m, 0.5e-3) << name;
   }
   for (const AgentMetrics& a : m["optical"].agent) EXPECT_LE(a.final_position_error_m, 0.01);
-  for (const AgentMetrics& a : m["acoustic"].agent) EXPECT_LE(a.final_position_error_m, 0.02);
-  // The scenario's link seed: 4.9 mm with lost transmissions extrapolated (21.6 mm holding them); other
-  // seeds stretch far more (README "Cooperation over a real link").
-  EXPECT_LT(m["acoustic"].max_object_stretch_m, 0.02);
-  // acoustic-slow: safe, not there: the object still approaches the goal, nothing diverges.
-  const ScenarioMetrics& slow = m["acoustic-slow"];
-  for (const AgentMetrics& a : slow.agent) EXPECT_LT(a.final_position_error_m, 9.0);
-  EXPECT_LT(slow.max_object_stretch_m, 0.02);
+  for (const char* name : {"acoustic", "acoustic-slow"})
+    for (const AgentMetrics& a : m[name].agent) EXPECT_LE(a.final_position_error_m, 0.02) << name;
+  // A lost proposal follows the receiver's own trend (messages.hpp OwnProposalTrend): 2.4 mm on the
+  // scenario's link seed, 2.0 - 4.0 mm on seeds 1 - 8 (57.5 mm at most along the partner's slope).
+  EXPECT_LT(m["acoustic"].max_object_stretch_m, 0.01);
+  EXPECT_LT(m["acoustic-slow"].max_object_stretch_m, 0.01);
 }

@@ -126,9 +126,12 @@ struct AgentConfig {
   double transition_time = 1.0;   // s: duration of the fade out / fade in (bell of algorithm.md 3.5)
   // Partner vehicle positions for the vehicle-distance task (5.9) travel over the link as a low-rate
   // message (coop_position_t, channel COOP_<object>_POS), never from an oracle.
-  double position_period = 1.0;   // s between two position messages of this agent
-  double position_timeout = 5.0;  // s: an older partner position is not used
-  // Between messages, extrapolate a partner's position linearly from its last two (false: hold it).
+  double position_period = 1.0;  // s between two position messages of this agent
+  // s: an older partner position is not used. Over a slow link whose packets carry a position only every
+  // low_rate_every-th transmission the agent raises it to what the link allows (positionTimeout()).
+  double position_timeout = 5.0;
+  // Between messages, a partner's position moves with the object since it was measured (the partner
+  // holds the same object: p(k) = wTo(k) wTo(n)^-1 p(n), by this agent's own estimate); false: hold it.
   bool extrapolate_positions = true;
   // ---- the delayed exchange over a slow link (see the top of this file) ----
   bool delayed_exchange = false;  // false: proposal before coordinate(), scale after, every cycle
@@ -137,6 +140,12 @@ struct AgentConfig {
   // A partner's transmission lost: extrapolate its proposal along the slope of its newest two to the
   // slot of the lost one instead of holding the newest (messages.hpp ExchangeConfig; false: hold).
   bool extrapolate_missed = true;
+  // ... and along this agent's own proposal since the partner's newest (messages.hpp OwnProposalTrend):
+  // the agents steer the same object to the same goal, so their proposals change alike, through the
+  // deceleration before the goal that no straight line follows. A packet that carries the position or
+  // estimate instead of the proposal is then predicted the same way, and its sender combines its current
+  // proposal (false: the sender held its previous one, and so do the partners).
+  bool own_trend = true;
   // Delayed exchange: the cooperation factor c is not sent as a number but as the decision that starts
   // its ramp (fade_plan.hpp, "fades announced ahead"): a ramp starts fade_lead seconds after the decision
   // and lasts transition_time; every agent applies min over the team's announced factors of its slot.
@@ -150,7 +159,7 @@ struct AgentConfig {
   // slot the delayed exchange sends one signed packet per due cycle: the proposal and scale, and the
   // position and estimate when due and when they fit into max_packet_bytes (0: no limit). When they do
   // not fit, every low_rate_every-th packet carries them instead of the proposal (the partners then
-  // hold this agent's previous proposal for one interval).
+  // predict this agent's proposal as for a lost packet, own_trend).
   bool compact = false;
   std::shared_ptr<const CompactLayout> compact_layout;  // null: compact.hpp's defaults
   std::map<std::uint32_t, crypto::KeyBytes> keys;       // every agent's key (own included)
@@ -201,7 +210,7 @@ struct AgentCycle {
   int partner_positions = 0;  // partner positions fed to the vehicle-distance task
 };
 
-class CoopAgent {
+class CoopAgent : private OwnProposalTrend {
  public:
   // Throws std::invalid_argument (naming the file/key) on configuration errors: mission file,
   // partner set, object level missing, a model with other than one arm.
@@ -221,6 +230,8 @@ class CoopAgent {
   const icat::TwoRunData& twoRun() const noexcept { return *two_; }
   const AgentCycle& last() const noexcept { return cyc_; }
   const Isometry& goal() const noexcept { return goal_; }  // of the object frame
+  // s: a partner position older than this is not used (position_timeout, raised to what a slow link allows)
+  double positionTimeout() const noexcept { return positionTimeout_; }
 
   // Phase commands of the supervisor address the agent's own controller (same actions, same
   // transitions); the goal is of the object frame.
@@ -228,7 +239,7 @@ class CoopAgent {
 
   // One cycle, split at the exchange points (see the top of this file). slot: the cycle's common slot
   // number (strictly increasing). optimise() also feeds the controller the partner positions that the
-  // link brought (fresh within position_timeout).
+  // link brought (fresh within positionTimeout()).
   Status optimise(double t, const UvmsState& state, int32_t slot) noexcept;
   Status sendProposal(Link& link, double t) noexcept;
   // Sends this agent's vehicle position when position_period has elapsed since the last one (no-op
@@ -261,6 +272,7 @@ class CoopAgent {
   Status sendPacket(Link& link, double t) noexcept;  // delayed + compact: the packet of a due cycle
   // The object task's reference and the own estimate of slot `slot` (false: older than the history).
   int historyIndex(int32_t slot) const noexcept;
+  bool change(int32_t from, int32_t to, Vector6& d) const noexcept override;  // OwnProposalTrend
   void predictProposals(int n) noexcept;
   void updateEstimateCorrection() noexcept;
 
@@ -285,10 +297,11 @@ class CoopAgent {
   int64_t ownSent_ = 0, ownScalesSent_ = 0;
   // Per slot, over the last history_ slots: the object task's reference and the own estimate.
   int history_ = 1;
-  std::vector<Vector6> xrefHist_;
+  std::vector<Vector6> xrefHist_, xstarHist_;
   std::vector<Isometry> ownPoseHist_;
   std::vector<int32_t> histSlot_;
   int32_t lastEstimateSlot_ = -1;
+  double positionTimeout_ = 5.0;  // s: cfg.position_timeout, or what the link allows (positionTimeout())
   int64_t packetsSent_ = 0;
   CompactPacket packet_;  // the packet being sent (compact)
   std::array<Proposal, kMaxAgents> gathered_{};

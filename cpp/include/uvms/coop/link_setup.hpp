@@ -53,6 +53,14 @@ struct ExchangeTiming {
 // ramp starts (the acoustic profile loses in bursts of two on average).
 inline constexpr int kFadeLeadLosses = 2;
 
+// The run length that gives a slow link the same share of a mission as the paper's link has in
+// duration_s: the delayed exchange scales the common velocity by stale_gain, so the transport takes
+// 1 / stale_gain times as long. Never shorter than duration_s; lengthened to whole seconds and to at most
+// kMaxPacedDuration (a bound on the simulator's records). Throws std::invalid_argument for a stale_gain
+// outside (0, 1] or a duration that is not finite and > 0.
+inline constexpr double kMaxPacedDuration = 3600.0;
+double linkPacedDuration(double duration_s, double stale_gain);
+
 // transport_cycles: control cycles a message needs on top of the link model's delay before the
 // receiver's cycle can use it (0 in the simulator, where a message sent in cycle k can be received in
 // cycle k; 1 between daemons, whose messages of cycle k cross the network and the bridge after it).

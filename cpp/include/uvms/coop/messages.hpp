@@ -183,6 +183,18 @@ struct ExchangeConfig {
   FadeTiming fade_timing;
 };
 
+// What gather() knows of the receiver's own proposals: the change of its own xdot* from slot `from` to
+// slot `to` (false: not known, e.g. older than the receiver keeps). The partners steer the same object
+// to the same goal, so over a lost transmission a partner's proposal changes as the receiver's own does
+// (ExchangeConfig::transmit_interval_slots).
+class OwnProposalTrend {
+ public:
+  virtual bool change(int32_t from, int32_t to, Vector6& d) const noexcept = 0;
+
+ protected:
+  ~OwnProposalTrend() = default;
+};
+
 class Exchange {
  public:
   // Throws std::invalid_argument on an empty/invalid object name, ids out of range, self in the
@@ -237,7 +249,10 @@ class Exchange {
   // each partner's accepted payload of exactly that slot, else its newest older one (else, when every
   // kept payload is newer, its oldest kept one), both counted as held; partners never heard from are
   // omitted (counted). Returns the number of entries written to out (capacity kMaxAgents).
-  int gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex) noexcept;
+  // trend (optional): a missed transmission is predicted from the newest heard proposal moved by the
+  // receiver's own change since (else, or where trend does not know, along the partner's slope).
+  int gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex,
+             const OwnProposalTrend* trend = nullptr) noexcept;
   // Common output scale factor of slot seq: min of own and every partner's factor of that slot,
   // chosen as in gather() (held ones counted; a partner never heard from does not lower it).
   double commonScale(int32_t seq, double ownScale) noexcept;
@@ -301,7 +316,8 @@ class Exchange {
   Verdict storeEstimate(Slot& s, int id, int32_t seq, PartnerEstimate est) noexcept;
   Verdict receivePacket(const uint8_t* data, int size) noexcept;
   // gather()'s extrapolation of partner slot s's proposal p (ring position r) to a missed transmission.
-  void extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p) noexcept;
+  void extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p,
+                         const OwnProposalTrend* trend) noexcept;
   // Ring position of the entry of slot seq (exact), else of the newest older one, else of the oldest
   // kept one; *exact says which. -1: nothing kept.
   static int pick(const std::array<int32_t, kExchangeHistory>& seqs, int64_t count, int32_t seq,

@@ -175,6 +175,9 @@ struct ScenarioOptions {
   std::string link_profile;
   double link_latency_s = -1.0, link_loss = -1.0, link_bitrate_bps = -1.0;
   int64_t link_seed = -1;
+  // The run lasts the duration paced by the link (coop::linkPacedDuration with the link's stale gain), so
+  // that a slow link has the time the mission needs over it.
+  bool link_paced = false;
 };
 
 class CoopScenario {
