@@ -289,3 +289,16 @@ def test_study_link_is_a_command_group():
     with pytest.raises(SystemExit) as e:
         main(["study", "--help"])
     assert e.value.code == 0
+
+
+def test_sim_coop_paces_the_scenarios_duration_by_the_link(tmp_path):
+    # --duration is taken as given; without it the scenario's 150 s are paced by the link (acoustic: x3).
+    given, paced = tmp_path / "given", tmp_path / "paced"
+    common = ["sim", "coop", "--link", "acoustic", "--no-plots", "--quiet"]
+    assert main([*common, "--duration", "3", "--out", str(given)]) == 0
+    s = json.loads((given / "summary.json").read_text())
+    assert s["steps"] == 300 and not s["reached"]
+    assert main([*common, "--out", str(paced)]) == 0
+    s = json.loads((paced / "summary.json").read_text())
+    assert s["steps"] * s["dt"] == pytest.approx(450.0) and s["reached"]
+    assert s["max_object_stretch_m"] < 0.01

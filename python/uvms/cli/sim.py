@@ -217,9 +217,10 @@ def _add_coop_parser(subparsers) -> argparse.ArgumentParser:
         description="Cooperative transport (paper section IV, eqs. 10-14): each vehicle runs its own "
         "controller and cooperative law, and the agents exchange only encoded LCM messages (LCM memq:// in "
         "this process, or the link model of the scenario YAML's link block or of --link, config/README.md), "
-        "the vehicle positions for the vehicle-distance task included. Writes log.lcm (all agents and every "
-        "exchanged message), "
-        "summary.json and plots (per agent and the object path) into --out.",
+        "the vehicle positions for the vehicle-distance task included. Without --duration a run over a slow "
+        "link lasts the scenario's duration divided by the link's stale gain, the time the mission needs "
+        "there (README, \"Cooperation over a real link\"). Writes log.lcm (all agents and every exchanged "
+        "message), summary.json and plots (per agent and the object path) into --out.",
     )
     p.add_argument("--agents", type=int, default=2, help="number of vehicles (2 or 3 shipped; default 2)")
     p.add_argument(
@@ -304,6 +305,7 @@ def run_coop(args: argparse.Namespace) -> int:
             dt=args.dt,
             duration=args.duration,
             log_path=log_path,
+            link_paced=args.duration is None,
             **link,
         )
     except (ValueError, RuntimeError) as e:

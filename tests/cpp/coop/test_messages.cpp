@@ -467,56 +467,67 @@ TEST(CoopMessages, ExchangePathIsAllocationFree) {
   }
 }
 
-// Delayed exchange over a lossy link: a partner's transmission that the combination needs and that was
-// not heard is extrapolated along the slope of the partner's newest two proposals (at most
-// extrapolate_intervals intervals), a heard packet without a proposal (the sender held its previous one)
-// and a transmission not yet due are not, and without transmit_interval_slots nothing is.
-TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
-  auto compactCfg = [](int self, int partner, int32_t interval) {
+// Two compact exchanges over a lossy link: agent 1 sends to agent 2, which expects a transmission every
+// `interval` slots (0: unknown) and combines with its own proposal 0.
+struct CompactPair {
+  static ExchangeConfig config(int self, int partner, int32_t interval) {
     ExchangeConfig c = cfg(self, {partner}, PolicyKind::Mean);
     c.compact = true;
     c.keys = {{1, crypto::KeyBytes(32, 1)}, {2, crypto::KeyBytes(32, 2)}};
     c.max_age_slots = 2000;
     c.transmit_interval_slots = interval;
     return c;
-  };
+  }
+  explicit CompactPair(int32_t interval) : a(config(1, 2, 200)), b(config(2, 1, interval)) {}
+  // A packet of agent 1 of `slot`, heard by agent 2: its proposal vx along x, or (withProposal false)
+  // a position instead.
+  void send(int32_t slot, bool withProposal, double vx) {
+    CompactPacket pk;
+    pk.slot = slot;
+    pk.has_proposal = withProposal;
+    pk.xdot = Vector6::Zero();
+    pk.xdot(0) = vx;
+    pk.scale = 1.0;
+    pk.has_position = !withProposal;
+    ASSERT_EQ(a.packPacket(pk), Status::Ok);
+    b.setExpectedSlot(slot);
+    ASSERT_EQ(b.receive(a.packetChannel().c_str(), a.packetBytes(), a.packetSize()), Verdict::Accepted);
+  }
+  // The x velocity of agent 1's proposal as agent 2 combines it for slot seq.
+  double combinedX(int32_t seq, const OwnProposalTrend* trend = nullptr) {
+    Proposal out[kMaxAgents];
+    int self = -1;
+    b.setExpectedSlot(seq);
+    EXPECT_EQ(b.gather(seq, proposal(2, seq, 0.0), out, &self, trend), 2);
+    return out[0].xdot(0);
+  }
+  Exchange a, b;
+};
+
+// Delayed exchange over a lossy link: a partner's transmission that the combination needs and that was
+// not heard is extrapolated along the slope of the partner's newest two proposals (at most
+// extrapolate_intervals intervals), a heard packet without a proposal (the sender held its previous one)
+// and a transmission not yet due are not, and without transmit_interval_slots nothing is.
+TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
   for (int32_t interval : {200, 0}) {
-    Exchange a(compactCfg(1, 2, 200)), b(compactCfg(2, 1, interval));
-    auto send = [&](int32_t slot, bool withProposal, double vx) {
-      CompactPacket pk;
-      pk.slot = slot;
-      pk.has_proposal = withProposal;
-      pk.xdot = Vector6::Zero();
-      pk.xdot(0) = vx;
-      pk.scale = 1.0;
-      pk.has_position = !withProposal;
-      ASSERT_EQ(a.packPacket(pk), Status::Ok);
-      b.setExpectedSlot(slot);
-      ASSERT_EQ(b.receive(a.packetChannel().c_str(), a.packetBytes(), a.packetSize()), Verdict::Accepted);
-    };
-    auto combinedX = [&](int32_t seq) {
-      Proposal out[kMaxAgents];
-      int self = -1;
-      b.setExpectedSlot(seq);
-      EXPECT_EQ(b.gather(seq, proposal(2, seq, 0.0), out, &self), 2);
-      return out[0].xdot(0);
-    };
+    CompactPair p(interval);
+    const Exchange& b = p.b;
     const double step = 1.0 / 4095.0;  // the compact linear field's resolution (+-1 m/s, 12 bits)
-    send(0, true, 0.4);
-    send(200, true, 0.2);
-    EXPECT_NEAR(combinedX(399), 0.2, step);  // the next transmission (slot 400) is not due yet
+    p.send(0, true, 0.4);
+    p.send(200, true, 0.2);
+    EXPECT_NEAR(p.combinedX(399), 0.2, step);  // the next transmission (slot 400) is not due yet
     const double extrapolated = interval > 0 ? 0.0 : 0.2;
-    EXPECT_NEAR(combinedX(450), extrapolated, step);  // slot 400 missed: one interval along the slope
-    EXPECT_NEAR(combinedX(1000), interval > 0 ? -0.2 : 0.2, 3 * step);  // at most two intervals
+    EXPECT_NEAR(p.combinedX(450), extrapolated, step);  // slot 400 missed: one interval along the slope
+    EXPECT_NEAR(p.combinedX(1000), interval > 0 ? -0.2 : 0.2, 3 * step);  // at most two intervals
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
-    send(600, false, 0.0);  // a packet without a proposal: the sender held 0.2, and so does b
-    EXPECT_NEAR(combinedX(700), 0.2, step);
-    send(800, true, 0.5);  // heard again: exactly what was sent
-    EXPECT_NEAR(combinedX(900), 0.5, step);
+    p.send(600, false, 0.0);  // a packet without a proposal: the sender held 0.2, and so does b
+    EXPECT_NEAR(p.combinedX(700), 0.2, step);
+    p.send(800, true, 0.5);  // heard again: exactly what was sent
+    EXPECT_NEAR(p.combinedX(900), 0.5, step);
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 2u : 0u);
     // A rising proposal is carried on at most at its newest size (never faster than the partner was).
-    send(1000, true, 0.7);
-    EXPECT_NEAR(combinedX(1250), 0.7, step);  // 0.9 along the slope
+    p.send(1000, true, 0.7);
+    EXPECT_NEAR(p.combinedX(1250), 0.7, step);  // 0.9 along the slope
     EXPECT_EQ(b.counters().extrapolated, interval > 0 ? 3u : 0u);
   }
 }
@@ -534,43 +545,18 @@ TEST(CoopMessages, MissedTransmissionFollowsTheReceiversOwnTrend) {
       return true;
     }
   } trend;
-  ExchangeConfig ca = cfg(1, {2}, PolicyKind::Mean), cb = cfg(2, {1}, PolicyKind::Mean);
-  for (ExchangeConfig* c : {&ca, &cb}) {
-    c->compact = true;
-    c->keys = {{1, crypto::KeyBytes(32, 1)}, {2, crypto::KeyBytes(32, 2)}};
-    c->max_age_slots = 2000;
-    c->transmit_interval_slots = 200;
-  }
-  Exchange a(ca), b(cb);
-  auto send = [&](int32_t slot, bool withProposal, double vx) {
-    CompactPacket pk;
-    pk.slot = slot;
-    pk.has_proposal = withProposal;
-    pk.xdot = Vector6::Zero();
-    pk.xdot(0) = vx;
-    pk.has_position = !withProposal;
-    ASSERT_EQ(a.packPacket(pk), Status::Ok);
-    b.setExpectedSlot(slot);
-    ASSERT_EQ(b.receive(a.packetChannel().c_str(), a.packetBytes(), a.packetSize()), Verdict::Accepted);
-  };
-  auto combinedX = [&](int32_t seq, const OwnProposalTrend* t) {
-    Proposal out[kMaxAgents];
-    int self = -1;
-    b.setExpectedSlot(seq);
-    EXPECT_EQ(b.gather(seq, proposal(2, seq, 0.0), out, &self, t), 2);
-    return out[0].xdot(0);
-  };
+  CompactPair p(200);
   const double step = 1.0 / 4095.0;
-  send(0, true, 0.8);
-  send(200, true, 0.5);
-  EXPECT_NEAR(combinedX(399, &trend), 0.5, step);        // slot 400 not due: exactly what was heard
-  EXPECT_NEAR(combinedX(450, &trend), 0.5 - 0.2, step);  // 400 missed: 0.5 + own change 200 -> 400
-  EXPECT_NEAR(combinedX(650, &trend), 0.5 - 0.4, step);  // 600 missed as well
-  EXPECT_NEAR(combinedX(450, nullptr), 0.2, 3 * step);   // without a trend: along the slope (-0.3)
-  send(600, false, 0.0);                                 // heard, but without a proposal
-  EXPECT_NEAR(combinedX(700, &trend), 0.5 - 0.4, step);  // predicted as if missed
-  EXPECT_NEAR(combinedX(700, nullptr), 0.5, step);       // without a trend the sender held
-  trend.oldest = 300;                                    // the own change since 200 is not known
-  EXPECT_NEAR(combinedX(450, &trend), 0.2, 3 * step);    // the slope
-  EXPECT_EQ(b.counters().extrapolated, 5u);              // not the held one at 700 without a trend
+  p.send(0, true, 0.8);
+  p.send(200, true, 0.5);
+  EXPECT_NEAR(p.combinedX(399, &trend), 0.5, step);        // slot 400 not due: exactly what was heard
+  EXPECT_NEAR(p.combinedX(450, &trend), 0.5 - 0.2, step);  // 400 missed: 0.5 + own change 200 -> 400
+  EXPECT_NEAR(p.combinedX(650, &trend), 0.5 - 0.4, step);  // 600 missed as well
+  EXPECT_NEAR(p.combinedX(450), 0.2, 3 * step);            // without a trend: along the slope (-0.3)
+  p.send(600, false, 0.0);                                 // heard, but without a proposal
+  EXPECT_NEAR(p.combinedX(700, &trend), 0.5 - 0.4, step);  // predicted as if missed
+  EXPECT_NEAR(p.combinedX(700), 0.5, step);                // without a trend the sender held
+  trend.oldest = 300;                                      // the own change since 200 is not known
+  EXPECT_NEAR(p.combinedX(450, &trend), 0.2, 3 * step);    // the slope
+  EXPECT_EQ(p.b.counters().extrapolated, 5u);              // not the held one at 700 without a trend
 }
