@@ -219,7 +219,7 @@ def _add_coop_parser(subparsers) -> argparse.ArgumentParser:
         "this process, or the link model of the scenario YAML's link block or of --link, config/README.md), "
         "the vehicle positions for the vehicle-distance task included. Without --duration a run over a slow "
         "link lasts the scenario's duration divided by the link's stale gain, the time the mission needs "
-        "there (README, \"Cooperation over a real link\"). Writes log.lcm (all agents and every exchanged "
+        'there (README, "Cooperation over a real link"). Writes log.lcm (all agents and every exchanged '
         "message), summary.json and plots (per agent and the object path) into --out.",
     )
     p.add_argument("--agents", type=int, default=2, help="number of vehicles (2 or 3 shipped; default 2)")
