@@ -317,9 +317,10 @@ TEST(CoopScenario, DelayedExchangeAgreesInEveryCycle) {
   EXPECT_GE(mb.agent[0].time_to_1cm_s, ma.agent[0].time_to_1cm_s);
 }
 
-TEST(CoopScenario, LostMessagesAreHeldAndTheObjectStretchIsBounded) {
-  // 0.5 s latency and 20 % loss: a partner's lost proposal is replaced by its newest older one by the
-  // agent that lost it, while the others use it, so for a while the agents' common velocities differ.
+TEST(CoopScenario, LostMessagesArePredictedAndTheObjectStretchIsBounded) {
+  // 0.5 s latency and 20 % loss: the agent that lost a partner's proposal predicts it (its newest older
+  // one moved by the own proposal's change since), while the others use it, so for a while the agents'
+  // common velocities differ a little.
   ScenarioConfig sc = loadScenario(cfg("coop_2.yaml"));
   sc.link = "model";
   sc.link_model.latency_s = 0.5;

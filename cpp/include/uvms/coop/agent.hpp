@@ -119,7 +119,8 @@ struct AgentConfig {
   // same numbers although a message sent in one cycle reaches the partners only in a later one:
   // 0 = synchronous, as in the paper (the in-process simulation), 1 = the daemons. The common output
   // scale of slot k is the min of the scales of slot k - agreement_delay likewise.
-  // A partner whose proposal of that slot is missing contributes its newest older one (held, counted).
+  // A partner whose proposal of that slot is missing contributes its newest older one (held, counted);
+  // over a slow link a transmission of the partner's that was lost is predicted (own_trend below).
   double period = 0.01;           // s: control period
   int agreement_delay = 0;        // cycles (0 .. kMaxAgreementDelay)
   double exchange_timeout = 0.5;  // s: a partner silent longer than this -> fade out into the object hold

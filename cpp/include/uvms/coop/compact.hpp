@@ -70,8 +70,9 @@ struct CompactLayout {
   FixedField scale{0.0, 1.0, 12};     // output scale factor, [0, 1]: 2.4e-4 (0 and 1 exact)
   FixedField h{-1.0, 1.0, 12};        // entries of H (eigenvalues in [0, 1], so |entries| <= 1): 4.9e-4
   // m, vehicle position: 0.12 mm (16 bits, 3 cm, would let a proposal packet carry it within a 28-byte
-  // acoustic slot, but the partners extrapolate positions from their last two, and 3 cm steps a cycle
-  // apart are metres per second: measured 22 mm of object stretch instead of 0.9 mm at 20 % loss)
+  // acoustic slot, but every message would step the vehicle-distance task's reference by up to 3 cm;
+  // with the partners' straight-line extrapolation of the last two, steps a cycle apart, that measured
+  // 22 mm of object stretch instead of 0.9 mm at 20 % loss)
   FixedField position{-1000.0, 1000.0, 24};
   FixedField estimate_position{-1000.0, 1000.0, 24};  // m, object position estimate: 0.12 mm
   FixedField estimate_rotation{-3.141592653589793, 3.141592653589793,

@@ -15,7 +15,7 @@
 //   policy: mean|weighted|projected   mu0, mu_length_m, output_scaling, vehicle_velocity_max [6]
 //   law: paper|constrained       the cooperative law (agent.hpp Law)
 //   position_period, position_timeout, exchange_timeout, transition_time   [s] (agent.hpp AgentConfig)
-//   extrapolate_positions: true|false
+//   extrapolate_positions: true|false   carry a partner's position with the object (agent.hpp)
 //   rigid_object: true|false     the object holds the grasps together (default true; see holdRigidObject)
 //   dt, duration                 [s]
 //   object_start: {position, rpy_deg}   goal: {position, rpy_deg}
