@@ -59,32 +59,19 @@ ExchangeConfig exchangeConfig(const AgentConfig& c, const UvmsModel& m) {
   // A packet arrives at most the agreement delay after its slot; older ones are replays.
   e.max_age_slots = c.agreement_delay + 2;
   e.fade_timing = fadeTimingOf(c);
-  if (c.delayed_exchange && c.extrapolate_missed)
+  if (c.delayed_exchange && c.extrapolate_missed) {
     e.transmit_interval_slots =
         static_cast<int32_t>(std::llround(c.schedule.interval() / c.schedule.cycle_s));
+    e.own_trend = c.own_trend;
+  }
   return e;
 }
-
-}  // namespace
-
-void applyExchangeTiming(const ExchangeTiming& x, AgentConfig& a) {
-  a.agreement_delay = x.agreement_delay;
-  a.exchange_timeout = x.exchange_timeout;
-  a.delayed_exchange = x.delayed && x.agreement_delay > 0;
-  if (!x.delayed) return;
-  a.compact = true;
-  a.max_packet_bytes = x.max_packet_bytes;
-  a.stale_gain = x.stale_gain;
-  a.fade_lead = x.fade_lead;
-}
-
-namespace {
 
 // A partner position is used while younger than cfg.position_timeout, and over a link whose packets
 // carry a position only every low_rate_every-th transmission (alternating with the estimate when both do
 // not fit together) while younger than kFadeLeadLosses + 1 of those intervals plus the agreement delay:
 // a partner's distance row stays active through as many lost position packets in a row as a fade
-// decision survives (link_setup.hpp).
+// decision survives (link_setup.hpp). The packet layout is the one sendPacket chooses.
 double linkPositionTimeout(const AgentConfig& c, const Exchange& x) {
   if (!c.delayed_exchange || c.max_packet_bytes <= 0 ||
       x.packetBytesFor(true, true, false) <= c.max_packet_bytes)
@@ -150,6 +137,17 @@ Isometry corrected(const Isometry& wTo, const Vector6& c) noexcept {
 }
 
 }  // namespace
+
+void applyExchangeTiming(const ExchangeTiming& x, AgentConfig& a) {
+  a.agreement_delay = x.agreement_delay;
+  a.exchange_timeout = x.exchange_timeout;
+  a.delayed_exchange = x.delayed && x.agreement_delay > 0;
+  if (!x.delayed) return;
+  a.compact = true;
+  a.max_packet_bytes = x.max_packet_bytes;
+  a.stale_gain = x.stale_gain;
+  a.fade_lead = x.fade_lead;
+}
 
 Law parseLaw(const std::string& name) {
   if (name == "paper") return Law::Paper;
@@ -554,7 +552,7 @@ Status CoopAgent::sendPacket(Link& link, double t) noexcept {
     keepOwnScale();
     ownScale_[static_cast<std::size_t>((ownScalesSent_ - 1) % ownCap_)] = sent.scale;
   }
-  if (!prop && cfg_.own_trend) keepOwnProposal(slot);  // the partners predict it (Exchange::gather)
+  if (!prop && exchange_->config().own_trend) keepOwnProposal(slot);  // the partners predict it
   if (pos) lastPositionSlot_ = slot;
   if (est) lastEstimateSlot_ = slot;
   return Status::Ok;
@@ -646,8 +644,8 @@ Status CoopAgent::coordinate() noexcept {
     cyc_.partners_fresh = 0;
   } else {
     int self = 0;
-    const int n = exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self,
-                                    delayed() && cfg_.own_trend ? this : nullptr);
+    const int n =
+        exchange_->gather(combined, ownHist_[static_cast<std::size_t>(e)], gathered_.data(), &self, this);
     cyc_.agents_combined = n;
     cyc_.partners_fresh = exchange_->freshProposals(combined);
     if (delayed() && cfg_.predict_partners) predictProposals(n);

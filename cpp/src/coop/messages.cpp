@@ -735,19 +735,19 @@ void Exchange::extrapolateMissed(const Slot& s, int r, int32_t seq, Proposal& p,
                                  const OwnProposalTrend* trend) noexcept {
   const int32_t interval = cfg_.transmit_interval_slots;
   const int32_t newest = s.proposalSeq[static_cast<std::size_t>(r)];
-  // A packet without proposal: without a trend the sender held its previous one; with a trend it combines
-  // its current one, which the partners predict as for a lost transmission (agent.cpp sendPacket).
-  const int32_t heard = trend != nullptr ? newest : std::max(newest, s.newestPacketSeq);
+  // A packet without proposal: with own_trend its sender combined its current proposal, which counts as
+  // missed; without, the sender held its previous one (ExchangeConfig::own_trend).
+  const int32_t heard = cfg_.own_trend ? newest : std::max(newest, s.newestPacketSeq);
   if (heard > seq || seq - heard < interval) return;  // nothing missed (or a packet from ahead)
   // The sender's last transmission <= seq that was not heard, counted in intervals from the newest heard.
   const int32_t missedSlot = heard + ((seq - heard) / interval) * interval;
-  const int32_t horizon = std::min(missedSlot - newest, cfg_.extrapolate_intervals * interval);
   Vector6 d;
-  if (trend != nullptr && trend->change(newest, missedSlot, d)) {
+  if (cfg_.own_trend && trend != nullptr && trend->change(newest, missedSlot, d)) {
     p.xdot += d;
     ++counters_.extrapolated;
     return;
   }
+  const int32_t horizon = std::min(missedSlot - newest, cfg_.extrapolate_intervals * interval);
   // The slope of the newest two proposals, if they are at most two intervals apart (else: hold).
   int64_t i2 = -1;
   for (int64_t i = s.numProposals - 1; i >= std::max<int64_t>(0, s.numProposals - kExchangeHistory); --i)

@@ -214,22 +214,26 @@ def max_pairwise_difference(twists: list[np.ndarray]) -> float:
     return max((float(np.linalg.norm(a - b)) for a, b in itertools.combinations(twists, 2)), default=0.0)
 
 
-def commanded_stretch(records: dict[int, Any], dt: float) -> float:
-    """The object stretch the daemons' commands would cause (uvmsctl sim coop's max_object_stretch_m):
-    max over cycles and pairs of daemons of |sum over the cycles so far of (v_i - v_j) dt|, v the linear
-    part of the object twist each commands (vehicle_state_t.tool_twist; records: agent id -> an object
-    with lists t and tool_twist), over the cycles that both reported."""
+def commands_by_cycle(records: dict[int, Any]) -> dict[int, dict[int, np.ndarray]]:
+    """The object twist every daemon commanded (vehicle_state_t.tool_twist) by cycle: time in us ->
+    agent id -> twist, in time order (records: agent id -> an object with lists t and tool_twist)."""
     by_t: dict[int, dict[int, np.ndarray]] = {}
     for i, rec in records.items():
         for t, tw in zip(rec.t, rec.tool_twist):
-            by_t.setdefault(int(round(t * 1e6)), {})[i] = np.asarray(tw[:3], dtype=float)
+            by_t.setdefault(int(round(t * 1e6)), {})[i] = np.asarray(tw, dtype=float)
+    return dict(sorted(by_t.items()))
+
+
+def commanded_stretch(records: dict[int, Any], dt: float) -> float:
+    """The object stretch the daemons' commands would cause (uvmsctl sim coop's max_object_stretch_m):
+    max over cycles and pairs of daemons of |sum over the cycles so far of (v_i - v_j) dt|, v the linear
+    part of the object twist each commands, over the cycles that both reported (commands_by_cycle)."""
     drift: dict[tuple[int, int], np.ndarray] = {}
     worst = 0.0
-    for t in sorted(by_t):
-        tw = by_t[t]
+    for tw in commands_by_cycle(records).values():
         for a, b in itertools.combinations(sorted(tw), 2):
             d = drift.setdefault((a, b), np.zeros(3))
-            d += (tw[a] - tw[b]) * dt
+            d += (tw[a][:3] - tw[b][:3]) * dt
             worst = max(worst, float(np.linalg.norm(d)))
     return worst
 
@@ -472,11 +476,8 @@ class HilFleet:
     def max_commanded_twist_mismatch(self) -> float:
         """max over cycles of the largest difference between the object twists the daemons command
         (vehicle_state_t.tool_twist of the same cycle)."""
-        by_t: dict[int, list[np.ndarray]] = {}
-        for rec in self.records.values():
-            for t, tw in zip(rec.t, rec.tool_twist):
-                by_t.setdefault(int(round(t * 1e6)), []).append(np.asarray(tw))
-        return max((max_pairwise_difference(tw) for tw in by_t.values()), default=0.0)
+        cycles = commands_by_cycle(self.records).values()
+        return max((max_pairwise_difference(list(tw.values())) for tw in cycles), default=0.0)
 
     def simulation_difference(self) -> dict[str, Any]:
         """The same scenario in the simulation (``uvmsctl sim coop``: kinematic agents, synchronous

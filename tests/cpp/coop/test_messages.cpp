@@ -468,17 +468,20 @@ TEST(CoopMessages, ExchangePathIsAllocationFree) {
 }
 
 // Two compact exchanges over a lossy link: agent 1 sends to agent 2, which expects a transmission every
-// `interval` slots (0: unknown) and combines with its own proposal 0.
+// `interval` slots (0: unknown), predicts missed ones by its own trend or not, and combines with its own
+// proposal 0.
 struct CompactPair {
-  static ExchangeConfig config(int self, int partner, int32_t interval) {
+  static ExchangeConfig config(int self, int partner, int32_t interval, bool ownTrend) {
     ExchangeConfig c = cfg(self, {partner}, PolicyKind::Mean);
     c.compact = true;
     c.keys = {{1, crypto::KeyBytes(32, 1)}, {2, crypto::KeyBytes(32, 2)}};
     c.max_age_slots = 2000;
     c.transmit_interval_slots = interval;
+    c.own_trend = ownTrend;
     return c;
   }
-  explicit CompactPair(int32_t interval) : a(config(1, 2, 200)), b(config(2, 1, interval)) {}
+  explicit CompactPair(int32_t interval, bool ownTrend = false)
+      : a(config(1, 2, 200, false)), b(config(2, 1, interval, ownTrend)) {}
   // A packet of agent 1 of `slot`, heard by agent 2: its proposal vx along x, or (withProposal false)
   // a position instead.
   void send(int32_t slot, bool withProposal, double vx) {
@@ -532,9 +535,10 @@ TEST(CoopMessages, MissedTransmissionIsExtrapolatedHeardOnesAreNot) {
   }
 }
 
-// With the receiver's own trend (OwnProposalTrend), a missed transmission is the partner's newest
-// proposal moved by the receiver's own change since, and so is a packet without a proposal (its sender
-// combined its current one); where the trend does not know the slots, the partner's slope is used.
+// With the receiver's own trend (ExchangeConfig::own_trend, OwnProposalTrend), a missed transmission is
+// the partner's newest proposal moved by the receiver's own change since, and so is a packet without a
+// proposal (its sender combined its current one); where the trend does not know the slots, the partner's
+// slope is used. Without own_trend (the same packets to a second receiver) the slope and the hold.
 TEST(CoopMessages, MissedTransmissionFollowsTheReceiversOwnTrend) {
   struct Trend final : OwnProposalTrend {
     int32_t oldest = 0;  // slots before it are not known
@@ -545,18 +549,23 @@ TEST(CoopMessages, MissedTransmissionFollowsTheReceiversOwnTrend) {
       return true;
     }
   } trend;
-  CompactPair p(200);
+  CompactPair p(200, true), q(200, false);
+  auto send = [&](int32_t slot, bool withProposal, double vx) {
+    p.send(slot, withProposal, vx);
+    q.send(slot, withProposal, vx);
+  };
   const double step = 1.0 / 4095.0;
-  p.send(0, true, 0.8);
-  p.send(200, true, 0.5);
+  send(0, true, 0.8);
+  send(200, true, 0.5);
   EXPECT_NEAR(p.combinedX(399, &trend), 0.5, step);        // slot 400 not due: exactly what was heard
   EXPECT_NEAR(p.combinedX(450, &trend), 0.5 - 0.2, step);  // 400 missed: 0.5 + own change 200 -> 400
   EXPECT_NEAR(p.combinedX(650, &trend), 0.5 - 0.4, step);  // 600 missed as well
-  EXPECT_NEAR(p.combinedX(450), 0.2, 3 * step);            // without a trend: along the slope (-0.3)
-  p.send(600, false, 0.0);                                 // heard, but without a proposal
+  EXPECT_NEAR(q.combinedX(450, &trend), 0.2, 3 * step);    // without own_trend: along the slope (-0.3)
+  send(600, false, 0.0);                                   // heard, but without a proposal
   EXPECT_NEAR(p.combinedX(700, &trend), 0.5 - 0.4, step);  // predicted as if missed
-  EXPECT_NEAR(p.combinedX(700), 0.5, step);                // without a trend the sender held
+  EXPECT_NEAR(q.combinedX(700, &trend), 0.5, step);        // without own_trend the sender held
   trend.oldest = 300;                                      // the own change since 200 is not known
   EXPECT_NEAR(p.combinedX(450, &trend), 0.2, 3 * step);    // the slope
-  EXPECT_EQ(p.b.counters().extrapolated, 5u);              // not the held one at 700 without a trend
+  // Not the held one at 700 without own_trend.
+  EXPECT_EQ(p.b.counters().extrapolated + q.b.counters().extrapolated, 5u);
 }

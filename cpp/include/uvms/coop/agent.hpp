@@ -145,8 +145,9 @@ struct AgentConfig {
   // the agents steer the same object to the same goal, so their proposals change alike, through the
   // deceleration before the goal that no straight line follows. A packet that carries the position or
   // estimate instead of the proposal is then predicted the same way, and its sender combines its current
-  // proposal (false: the sender held its previous one, and so do the partners). The same in every agent
-  // of a team: a sender and its partners must agree on what a packet without a proposal stands for.
+  // proposal (false: the sender held its previous one, and so do the partners). With extrapolate_missed
+  // (messages.hpp ExchangeConfig::own_trend); the same in every agent of a team: a sender and its
+  // partners must agree on what a packet without a proposal stands for.
   bool own_trend = true;
   // Delayed exchange: the cooperation factor c is not sent as a number but as the decision that starts
   // its ramp (fade_plan.hpp, "fades announced ahead"): a ramp starts fade_lead seconds after the decision

@@ -179,6 +179,12 @@ struct ExchangeConfig {
   // the larger of the two it comes from.
   int32_t transmit_interval_slots = 0;
   int extrapolate_intervals = 2;
+  // With transmit_interval_slots: a missed transmission is predicted along the receiver's own trend
+  // (gather's OwnProposalTrend; where it does not know the slots, along the slope above), and a packet
+  // without a proposal counts as missed: its sender combines its current proposal (agent.hpp own_trend).
+  // Without: a packet without a proposal means its sender held its previous one, and so does gather().
+  // The same in every agent of a team.
+  bool own_trend = false;
   // Compact: the timing of the fades every packet announces (fade_plan.hpp).
   FadeTiming fade_timing;
 };
@@ -249,8 +255,8 @@ class Exchange {
   // each partner's accepted payload of exactly that slot, else its newest older one (else, when every
   // kept payload is newer, its oldest kept one), both counted as held; partners never heard from are
   // omitted (counted). Returns the number of entries written to out (capacity kMaxAgents).
-  // trend (optional): a missed transmission is predicted from the newest heard proposal moved by the
-  // receiver's own change since (else, or where trend does not know, along the partner's slope).
+  // trend: the receiver's own proposals, which own_trend predicts a missed transmission by (null, or
+  // where it does not know the slots: along the partner's slope).
   int gather(int32_t seq, const Proposal& own, Proposal* out, int* selfIndex,
              const OwnProposalTrend* trend = nullptr) noexcept;
   // Common output scale factor of slot seq: min of own and every partner's factor of that slot,
